@@ -1,0 +1,116 @@
+# Triple-tethered LAR aerostat system with the spherical aerostat.
+# Source: X. Zhao, "Statics and Dynamics Simulation of a Multi-Tethered Aerostat System",
+# M.A.Sc. thesis, University of Victoria, 2004 (cited below as "thesis").
+# A ROS 2 parameter file: the simulator, controllers, statics server and the headless CLI
+# all read this block. Every key is required; each value names its source or reason.
+/**:
+  ros__parameters:
+    name: triple_sphere
+    seed: 1                      # turbulence seed (no turbulence in this scenario yet)
+    duration: 60.0               # [s] default run length for `lar-sim simulate`
+
+    geometry:
+      focal_radius: 500.0        # R, thesis Section 3.1 / Fig. 1.3
+      winch_radius: 1200.0       # winch circle radius, the LAR layout the thesis' triple-tether cases use
+      winch_azimuths_deg: [0.0, 120.0, 240.0]   # X axis toward winch 1 (thesis Section 2.1)
+      winch_height: 0.0          # winches at ground level, reflector centre at the origin
+
+    pointing:
+      zenith_deg: 0.0            # Table 3.3 case 1
+      azimuth_deg: 0.0
+      max_zenith_deg: 60.0       # largest zenith angle the thesis analyses (Table 3.3); beyond it unvalidated
+
+    atmosphere:
+      model: isa                 # ISO 2533 standard atmosphere (troposphere), density at each point's altitude
+      sea_level_density: 1.225   # ISO 2533
+      sea_level_temperature: 288.15  # ISO 2533
+      lapse_rate: 0.0065         # ISO 2533 [K/m]
+      gravity: 9.81              # standard value used by the thesis' weights
+
+    wind:
+      speed: 10.0                # U_g, thesis Section 3.4
+      gradient_height: 500.0     # z_g of Eq. 3.17; the profile is constant above it
+      exponent: 0.19             # Eq. 3.17, rural terrain
+      direction_deg: 180.0       # wind angle from +X to the wind vector (180 blows toward -X), Section 3.4
+      turbulence:
+        enabled: false           # added in a later issue (Nahon 1999 model replacement)
+
+    tether:                      # Table 3.2
+      diameter: 0.0185
+      youngs_modulus: 16.67e+9
+      density: 840.0
+      normal_drag_coefficient: 1.2
+      # Open in the thesis: potential-flow added mass of a circular cylinder (Ca = 1, Newman,
+      # "Marine Hydrodynamics", 1977), applied isotropically at the nodes; in air it is 0.14 %
+      # of the cable's own mass, so the simplification is immaterial.
+      added_mass_coefficient: 1.0
+      damping_coefficient: 10000.0   # C_v, Eq. 4.3 [N s/m]
+      segments: 10               # Section 3.1.3 / 4.1
+
+    leash:                       # same cable as the tethers (Table 3.2)
+      length: 100.0              # Table 3.2
+      segments: 2                # Section 3.1.3
+      diameter: 0.0185
+      youngs_modulus: 16.67e+9
+      density: 840.0
+      normal_drag_coefficient: 1.2
+      added_mass_coefficient: 1.0
+      damping_coefficient: 10000.0
+
+    aerostat:                    # Table 3.1
+      diameter: 19.7
+      mass: 610.0
+      # Table 3.1's buoyancy, taken as the value at the working altitude (Section 5.1 gives the
+      # sphere's 34 895 N net lift at 600 m) and scaled with the local air density.
+      buoyancy: 40870.0
+      buoyancy_reference_altitude: 600.0
+      # Open in the thesis. A 19.7 m sphere in 10 m/s air has Re ~ 1.3e7, the transcritical
+      # regime where a sphere's drag coefficient is about 0.2 (Achenbach, J. Fluid Mech. 54, 1972;
+      # Hoerner, "Fluid-Dynamic Drag", 1965). The thesis' own 0.15 for the 6 m payload sphere
+      # (Re ~ 4e6) is the same regime.
+      drag_coefficient: 0.2
+      added_mass_coefficient: 0.5  # potential flow around a sphere (Lamb, "Hydrodynamics")
+
+    payload:                     # Section 3.1.2
+      mass: 500.0
+      diameter: 6.0
+      drag_coefficient: 0.15
+      added_mass_coefficient: 0.5  # potential flow around a sphere (Lamb); open in the thesis
+
+    integrator:
+      method: rk4                # fourth-order Runge-Kutta, Section 4.1
+      # 0 = choose the step from the RK4 stability limit of the linearised system (the leash
+      # node's damping mode is the stiffest), times stability_safety, rounded so that the
+      # controller period is a whole number of steps. See lar_sim/integrators.py.
+      time_step: 0.0
+      stability_safety: 0.7
+
+    winch:                       # not given in the thesis
+      max_rate: 2.0              # [m/s] 2 m/s at ~25 kN is the 50 kW per winch of Nahon, Gilardi & Lambert (JGCD 2002)
+      max_acceleration: 2.0      # [m/s^2] reaches full speed in 1 s
+      min_length: 5.0            # [m] shortest lowermost segment (stiffness and time step grow as it shrinks)
+      max_length_change: 200.0   # [m] a command further than this from the initial length is rejected
+      command_timeout: 0.5       # [s] a controller silent this long makes its winch hold (brake)
+
+    controller:                  # Eq. 4.6, gains of Section 4.2.9 for zenith 0 / azimuth 0
+      law: pid
+      period: 0.01               # [s] 100 Hz; the thesis integrates the law continuously
+      kd: 2.0                    # [s]
+      kp: 5.0
+      ki: 5.0                    # [1/s]
+      start_delay: 20.0          # [s] Section 4.3.3: wait for the initial transient
+      gain_ramp_time: 100.0      # [s] Section 4.3.3: gains ramped from zero to full
+
+    statics:                     # Fitzsimmons' procedure, Section 3.2
+      force_tolerance: 1.5       # epsilon_f, Eq. 3.13
+      relaxed_force_tolerance: 5.0   # after relax_after_iterations, Eq. 3.13
+      relax_after_iterations: 50
+      position_tolerance: 0.001  # epsilon_p, Eq. 3.8
+      alpha: 0.75                # Eq. 3.11 initial value
+      max_iterations: 200
+      refine: true               # then solve the dynamic model's own equilibrium (beyond the thesis)
+      refine_force_tolerance: 1.0e-6  # [N] largest net force on any node after refining
+
+    recording:
+      rate: 50.0                 # [Hz] state topics in the log
+      marker_rate: 5.0           # [Hz] /lar/markers

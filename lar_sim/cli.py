@@ -1,0 +1,145 @@
+"""``lar-sim``: the headless command line (statics, simulate, bench, recover)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from . import scenario as scenario_mod
+from .errors import LarSimError, ScenarioError
+
+
+def _add_overrides(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario YAML (a path, or a name in config/, e.g. triple_sphere)")
+    p.add_argument("--zenith", type=float, metavar="DEG", help="zenith angle of the CP [deg]")
+    p.add_argument("--azimuth", type=float, metavar="DEG", help="azimuth angle of the CP [deg]")
+    p.add_argument("--wind-speed", type=float, metavar="M_S", help="U_g of Eq. 3.17 [m/s]")
+    p.add_argument("--wind-direction", type=float, metavar="DEG",
+                   help="wind angle from +X to the wind vector [deg]")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _load(args) -> scenario_mod.Scenario:
+    scn = scenario_mod.load(args.scenario)
+    return scn.with_overrides(**{
+        "pointing.zenith_deg": args.zenith, "pointing.azimuth_deg": args.azimuth,
+        "wind.speed": args.wind_speed, "wind.direction_deg": args.wind_direction})
+
+
+def cmd_statics(args) -> int:
+    from . import statics
+    from .model import build
+
+    scn = _load(args)
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    out = eq.summary(model)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"statics of {scn.name}: zenith {scn.pointing.zenith_deg} deg, azimuth "
+              f"{scn.pointing.azimuth_deg} deg, U_g {scn.wind.speed} m/s at {scn.wind.direction_deg} deg")
+        print(f"  Fitzsimmons iterations {out['fitzsimmons_iterations'] if 'fitzsimmons_iterations' in out else out['iterations']}, "
+              f"CP resultant {out.get('fitzsimmons_residual_force', out['residual_force']):.3f} N")
+        if eq.method == "refined":
+            print(f"  refined to the dynamic model's equilibrium: max node force "
+                  f"{out['residual_force']:.2e} N, nodes moved up to {1e3 * out['refine_shift_max']:.3f} mm")
+        for i, (L, tw, tt) in enumerate(zip(out["unstretched_lengths"], out["winch_tensions"],
+                                            out["top_tensions"])):
+            print(f"  tether {i + 1}: unstretched {L:10.4f} m, winch tension {tw:9.1f} N, top {tt:9.1f} N")
+        print("  payload  " + " ".join(f"{v:10.4f}" for v in out["payload_position"]))
+        print("  aerostat " + " ".join(f"{v:10.4f}" for v in out["aerostat_position"]))
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from .run import simulate
+
+    scn = _load(args)
+    duration = scn.duration if args.duration is None else args.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise ScenarioError(f"--duration must be a positive number of seconds, got {duration}")
+    out = Path(args.out) if args.out else None
+    if out is not None and out.is_dir():
+        raise ScenarioError(f"--out '{out}' is a directory")
+    if out is not None and not out.parent.exists():
+        raise ScenarioError(f"--out '{out}': folder '{out.parent}' does not exist")
+    res = simulate(scn, duration, control=not args.no_control, out=out, seed=args.seed,
+                   progress=not args.json)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"simulated {duration} s of {scn.name} ({'closed' if res['control'] else 'open'} loop), "
+              f"step {1e3 * res['time_step']:.3f} ms, real-time factor {res['real_time_factor']:.2f}")
+        print(f"  max CP error in the focal plane  {1e3 * res['max_error_in_focal_plane']:.4f} mm")
+        print(f"  max CP error out of the plane    {1e3 * res['max_error_out_of_focal_plane']:.4f} mm")
+        print(f"  tether tension {res['tension_min']:.0f} .. {res['tension_max']:.0f} N")
+        if out is not None:
+            print(f"  log: {out} ({res['messages']} messages)")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import bench
+
+    res = bench(args.scenario, args.duration, moordyn=not args.no_moordyn)
+    print(json.dumps(res) if args.json else res["text"])
+    return 0
+
+
+def cmd_recover(args) -> int:
+    from .mcap_log import recover
+
+    n = recover(args.log, args.out)
+    print(f"recovered {n} messages from {args.log} into {args.out}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lar-sim", description=(
+        "Multi-tethered aerostat (LAR) simulator after Zhao (2004): statics, dynamics, logs."))
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("statics", help="equilibrium for a pointing (Fitzsimmons, then refined)")
+    _add_overrides(s)
+    s.set_defaults(func=cmd_statics)
+
+    s = sub.add_parser("simulate", help="dynamics from the statics answer, recorded to MCAP")
+    _add_overrides(s)
+    s.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: scenario)")
+    s.add_argument("--no-control", action="store_true", help="open loop: winches hold")
+    s.add_argument("--seed", type=int, help="turbulence seed (default: scenario)")
+    s.add_argument("--out", metavar="RUN.mcap", help="MCAP log to write")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("bench", help="real-time factor of the open-loop dynamics (vs MoorDyn)")
+    s.add_argument("scenario", nargs="?", default="triple_sphere")
+    s.add_argument("--duration", type=float, default=20.0, metavar="S")
+    s.add_argument("--no-moordyn", action="store_true", help="skip the MoorDyn reference")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_bench)
+
+    s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")
+    s.add_argument("log")
+    s.add_argument("--out", required=True)
+    s.set_defaults(func=cmd_recover)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except LarSimError as exc:
+        print(f"lar-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lar-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,160 @@
+"""The topic contract: which ROS 2 messages describe a simulation state, as plain dicts.
+
+Both the headless run (straight into MCAP) and the ROS nodes (through rclpy) take their
+messages from here, so every log is read the same way. Frame ``world`` is the thesis' inertial
+frame (Section 2.1); SI units throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FRAME = "world"
+
+CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
+PAYLOAD_POSE = ("/lar/payload/pose", "geometry_msgs/msg/PoseStamped")
+AEROSTAT_POSE = ("/lar/aerostat/pose", "geometry_msgs/msg/PoseStamped")
+PAYLOAD_TWIST = ("/lar/payload/twist", "geometry_msgs/msg/TwistStamped")
+AEROSTAT_TWIST = ("/lar/aerostat/twist", "geometry_msgs/msg/TwistStamped")
+WINCH_STATE = ("/lar/winches/state", "sensor_msgs/msg/JointState")
+WINCH_POWER = ("/lar/winches/power", "std_msgs/msg/Float64MultiArray")
+WIND_PAYLOAD = ("/lar/wind/payload", "geometry_msgs/msg/Vector3Stamped")
+WIND_AEROSTAT = ("/lar/wind/aerostat", "geometry_msgs/msg/Vector3Stamped")
+CP_ERROR = ("/lar/cp_error", "geometry_msgs/msg/Vector3Stamped")
+CP_SETPOINT = ("/lar/cp_setpoint", "geometry_msgs/msg/PoseStamped")
+MARKERS = ("/lar/markers", "visualization_msgs/msg/MarkerArray")
+DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
+FLOAT64 = "std_msgs/msg/Float64"
+POINT_STAMPED = "geometry_msgs/msg/PointStamped"
+
+
+def top_position_topic(i: int) -> tuple[str, str]:
+    return (f"/lar/tether_{i + 1}/top_position", POINT_STAMPED)
+
+
+def length_cmd_topic(i: int) -> tuple[str, str]:
+    return (f"/lar/tether_{i + 1}/length_cmd", FLOAT64)
+
+
+def tether_names(n: int) -> list[str]:
+    return [f"tether_{i + 1}" for i in range(n)]
+
+
+def to_ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def stamp(t: float) -> dict:
+    ns = to_ns(t)
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def header(t: float, frame: str = FRAME) -> dict:
+    return {"stamp": stamp(t), "frame_id": frame}
+
+
+def vec(v) -> dict:
+    return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
+
+
+def pose_stamped(t: float, p, frame: str = FRAME) -> dict:
+    return {"header": header(t, frame),
+            "pose": {"position": vec(p), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}
+
+
+def twist_stamped(t: float, v) -> dict:
+    return {"header": header(t), "twist": {"linear": vec(v), "angular": vec((0, 0, 0))}}
+
+
+def vector3_stamped(t: float, v) -> dict:
+    return {"header": header(t), "vector": vec(v)}
+
+
+def point_stamped(t: float, p) -> dict:
+    return {"header": header(t), "point": vec(p)}
+
+
+def float64(x: float) -> dict:
+    return {"data": float(x)}
+
+
+_COLORS = {"tether": (0.9, 0.6, 0.1, 1.0), "leash": (0.3, 0.7, 1.0, 1.0),
+           "aerostat": (0.85, 0.85, 0.9, 0.6), "payload": (1.0, 0.2, 0.2, 1.0)}
+
+
+def _marker(t, ns, mid, mtype, scale, color, points=None, position=(0, 0, 0)):
+    r, g, b, a = color
+    return {"header": header(t), "ns": ns, "id": mid, "type": mtype, "action": 0,
+            "pose": {"position": vec(position), "orientation": {"w": 1.0}},
+            "scale": vec(scale), "color": {"r": r, "g": g, "b": b, "a": a},
+            "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False,
+            "points": [vec(p) for p in (points if points is not None else [])]}
+
+
+def markers(t: float, node_positions: np.ndarray, tether_nodes, leash_nodes,
+            aerostat_diameter: float, payload_diameter: float) -> dict:
+    """Tethers and leash as line strips, the aerostat and payload as spheres (RViz/Foxglove)."""
+    ms = [_marker(t, "tethers", i, 4, (1.0, 0, 0), _COLORS["tether"], node_positions[idx])
+          for i, idx in enumerate(tether_nodes)]
+    ms.append(_marker(t, "leash", 0, 4, (1.0, 0, 0), _COLORS["leash"], node_positions[leash_nodes]))
+    ms.append(_marker(t, "aerostat", 0, 2, (aerostat_diameter,) * 3, _COLORS["aerostat"],
+                      position=node_positions[leash_nodes[-1]]))
+    ms.append(_marker(t, "payload", 0, 2, (payload_diameter,) * 3, _COLORS["payload"],
+                      position=node_positions[leash_nodes[0]]))
+    return {"markers": ms}
+
+
+OK, WARN, ERROR = 0, 1, 2
+
+
+def diagnostic_array(t: float, statuses: list[tuple[int, str, str, dict]]) -> dict:
+    return {"header": header(t, ""), "status": [
+        {"level": level, "name": name, "message": message, "hardware_id": "lar_sim",
+         "values": [{"key": k, "value": str(v)} for k, v in values.items()]}
+        for level, name, message, values in statuses]}
+
+
+@dataclass(frozen=True)
+class Topic:
+    name: str
+    type: str
+    latched: bool = False  # transient-local durability
+
+
+def state_topics(n_tethers: int) -> list[Topic]:
+    """Every topic the simulator publishes (and the headless run records)."""
+    base = [CLOCK, PAYLOAD_POSE, AEROSTAT_POSE, PAYLOAD_TWIST, AEROSTAT_TWIST, WINCH_STATE,
+            WINCH_POWER, WIND_PAYLOAD, WIND_AEROSTAT, CP_ERROR, MARKERS, DIAGNOSTICS]
+    base += [top_position_topic(i) for i in range(n_tethers)]
+    return [Topic(n, t) for n, t in base]
+
+
+def control_topics(n_tethers: int) -> list[Topic]:
+    return ([Topic(*CP_SETPOINT, latched=True)]
+            + [Topic(*length_cmd_topic(i)) for i in range(n_tethers)])
+
+
+def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:
+    """(topic, type, message) for one Measurement, without markers and diagnostics."""
+    t = meas.t
+    out = [
+        (*CLOCK, {"clock": stamp(t)}),
+        (*PAYLOAD_POSE, pose_stamped(t, meas.payload_position)),
+        (*AEROSTAT_POSE, pose_stamped(t, meas.aerostat_position)),
+        (*PAYLOAD_TWIST, twist_stamped(t, meas.payload_velocity)),
+        (*AEROSTAT_TWIST, twist_stamped(t, meas.aerostat_velocity)),
+        (*WINCH_STATE, {"header": header(t), "name": names,
+                        "position": [float(x) for x in meas.lengths],
+                        "velocity": [float(x) for x in meas.reel_rates],
+                        "effort": [float(x) for x in meas.winch_tensions]}),
+        (*WINCH_POWER, {"layout": {"dim": [{"label": "tether", "size": len(names), "stride": 1}],
+                                   "data_offset": 0},
+                        "data": [float(x) for x in meas.winch_power]}),
+        (*WIND_PAYLOAD, vector3_stamped(t, meas.wind_payload)),
+        (*WIND_AEROSTAT, vector3_stamped(t, meas.wind_aerostat)),
+        (*CP_ERROR, vector3_stamped(t, meas.cp_error)),
+    ]
+    out += [(*top_position_topic(i), point_stamped(t, p)) for i, p in enumerate(meas.top_positions)]
+    return out

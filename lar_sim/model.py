@@ -1,0 +1,183 @@
+"""The lumped-mass model of the multi-tethered aerostat system (thesis Section 4.1, Fig. 4.1).
+
+Immutable topology and parameters, built once from a Scenario. Each main tether has
+``tether.segments`` segments (nodes 0..n, node 0 the winch, fixed; node n the payload) and the
+leash ``leash.segments`` segments (node 0 the payload, the last node the aerostat). With
+3 x 10 + 2 segments this gives the thesis' 30 free nodes and 180 first-order ODEs.
+
+Free nodes are stored in one (N, 3) array, in this order: the internal nodes of tether 1, of
+tether 2, ..., the payload, the internal leash nodes, the aerostat. The fixed winch nodes follow
+them in the "extended" node array used to index segment ends.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .environment import AirDensity, MeanWind
+from .geometry import winch_positions
+from .scenario import Aerostat, Scenario, Sphere
+
+
+def _frozen(a) -> np.ndarray:
+    a = np.array(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class SystemModel:
+    scenario: Scenario
+    n_tethers: int
+    n_tether_segments: int
+    n_leash_segments: int
+    n_free: int
+    payload: int  # index of the payload (CP) node among the free nodes
+    aerostat: int  # index of the aerostat node
+    winches: np.ndarray  # (n_tethers, 3)
+    seg_a: np.ndarray  # (n_seg,) extended index of each segment's lower end
+    seg_b: np.ndarray  # (n_seg,) extended index of each segment's upper end
+    seg_cable: np.ndarray  # (n_seg,) tether number 0..n-1, or -1 for the leash
+    EA: np.ndarray  # (n_seg,) axial stiffness [N]
+    mu: np.ndarray  # (n_seg,) mass per unstretched metre [kg/m]
+    diameter: np.ndarray  # (n_seg,)
+    cd: np.ndarray  # (n_seg,) normal drag coefficient
+    cv: np.ndarray  # (n_seg,) internal damping C_v of Eq. 4.3 [N s/m]
+    ca: np.ndarray  # (n_seg,) added-mass coefficient
+    tether_segments: np.ndarray  # (n_tethers, n_ts) segment indices, bottom to top
+    leash_segments: np.ndarray  # (n_ls,) segment indices, payload to aerostat
+    tether_nodes: np.ndarray  # (n_tethers, n_ts + 1) extended node indices, winch to payload
+    leash_nodes: np.ndarray  # (n_ls + 1,) extended node indices, payload to aerostat
+    incidence: np.ndarray  # (n_ext, 2 n_seg): sums end forces [f_a; f_b] onto nodes
+    mass_incidence: np.ndarray  # (n_free, n_seg): half of each segment onto each free end
+    body_nodes: np.ndarray  # (2,) [payload, aerostat]
+    body_mass: np.ndarray  # (2,) [kg]
+    body_drag_area: np.ndarray  # (2,) Cd * frontal area [m^2]
+    body_added_volume: np.ndarray  # (2,) Ca * volume [m^3]
+    body_buoyancy: np.ndarray  # (2,) buoyancy at the reference density [N]
+    buoyancy_reference_density: float
+    gravity: float
+    air: AirDensity
+    mean_wind: MeanWind
+    # Linear maps of the hot path (so the right-hand side is a few matrix products):
+    gather: np.ndarray  # (2 n_seg + 2, n_free): X -> [segment vectors; midpoints; body positions]
+    gather_fixed: np.ndarray  # (2 n_seg + 2, 3): the winches' contribution to the same rows
+    scatter_tension: np.ndarray  # (n_free, n_seg): segment tension vectors -> node forces
+    scatter_load: np.ndarray  # (n_free, n_seg + 2): half of each segment load per end; bodies
+    drag_coef: np.ndarray  # (n_seg + 2,) 0.5 Cd d per segment (per metre), then 0.5 Cd A per body
+    segment_weight_per_l0: np.ndarray  # (n_seg,) mu g
+    body_weight: np.ndarray  # (2,) m g
+    body_buoyancy_per_rho: np.ndarray  # (2,) buoyancy / reference density
+
+    @property
+    def n_segments(self) -> int:
+        return int(self.seg_a.size)
+
+    @property
+    def n_ext(self) -> int:
+        return self.n_free + self.n_tethers
+
+    @property
+    def n_states(self) -> int:
+        return 6 * self.n_free
+
+    def extended(self, X: np.ndarray) -> np.ndarray:
+        """Free node positions followed by the fixed winch positions."""
+        return np.concatenate([X, self.winches])
+
+    def tether_lengths(self, l0: np.ndarray) -> np.ndarray:
+        """Total unstretched length of each main tether."""
+        return l0[self.tether_segments].sum(axis=1)
+
+    def lowermost(self) -> np.ndarray:
+        """Segment index of each tether's lowermost segment (l_u1 of Eq. 4.6)."""
+        return self.tether_segments[:, 0]
+
+    def equal_segment_lengths(self, tether_lengths) -> np.ndarray:
+        """Per-segment unstretched lengths: each tether split equally, the leash as prescribed."""
+        l0 = np.empty(self.n_segments)
+        l0[self.tether_segments] = np.asarray(tether_lengths, float)[:, None] / self.n_tether_segments
+        l0[self.leash_segments] = self.scenario.leash.length / self.n_leash_segments
+        return l0
+
+
+def build(scn: Scenario) -> SystemModel:
+    nt = scn.n_tethers
+    nts = scn.tether.segments
+    nls = scn.leash.segments
+    n_internal = nts - 1
+    payload = nt * n_internal
+    n_free = payload + 1 + (nls - 1) + 1
+    aerostat = n_free - 1
+    winch_base = n_free  # extended index of winch 0
+
+    tether_nodes = np.empty((nt, nts + 1), dtype=np.intp)
+    for i in range(nt):
+        tether_nodes[i, 0] = winch_base + i
+        tether_nodes[i, 1:nts] = i * n_internal + np.arange(n_internal)
+        tether_nodes[i, nts] = payload
+    leash_nodes = np.concatenate([[payload], payload + 1 + np.arange(nls - 1), [aerostat]])
+
+    seg_a = np.concatenate([tether_nodes[:, :-1].ravel(), leash_nodes[:-1]])
+    seg_b = np.concatenate([tether_nodes[:, 1:].ravel(), leash_nodes[1:]])
+    n_seg = seg_a.size
+    seg_cable = np.concatenate([np.repeat(np.arange(nt), nts), np.full(nls, -1)])
+    tether_segments = np.arange(nt * nts).reshape(nt, nts)
+    leash_segments = nt * nts + np.arange(nls)
+
+    def per_segment(attr):
+        return np.where(seg_cable >= 0, getattr(scn.tether, attr), getattr(scn.leash, attr))
+
+    t, lsh = scn.tether, scn.leash
+    EA = np.where(seg_cable >= 0, t.axial_stiffness, lsh.axial_stiffness)
+    mu = np.where(seg_cable >= 0, t.linear_density, lsh.linear_density)
+
+    n_ext = n_free + nt
+    incidence = np.zeros((n_ext, 2 * n_seg))
+    incidence[seg_a, np.arange(n_seg)] = 1.0
+    incidence[seg_b, n_seg + np.arange(n_seg)] = 1.0
+    mass_incidence = 0.5 * (incidence[:n_free, :n_seg] + incidence[:n_free, n_seg:])
+
+    air = AirDensity.from_scenario(scn.atmosphere)
+    inc_a, inc_b = incidence[:, :n_seg], incidence[:, n_seg:]  # (n_ext, n_seg)
+    body_sel = np.zeros((2, n_ext))
+    body_sel[0, payload] = body_sel[1, aerostat] = 1.0
+    gather_ext = np.vstack([(inc_b - inc_a).T, 0.5 * (inc_a + inc_b).T, body_sel])
+    winch_xyz = winch_positions(scn.geometry)
+    scatter_load = np.hstack([mass_incidence, body_sel[:, :n_free].T])
+    bodies: tuple[Sphere, Aerostat] = (scn.payload, scn.aerostat)
+    return SystemModel(
+        scenario=scn, n_tethers=nt, n_tether_segments=nts, n_leash_segments=nls,
+        n_free=n_free, payload=payload, aerostat=aerostat,
+        winches=_frozen(winch_positions(scn.geometry)),
+        seg_a=_frozen(seg_a), seg_b=_frozen(seg_b), seg_cable=_frozen(seg_cable),
+        EA=_frozen(EA), mu=_frozen(mu), diameter=_frozen(per_segment("diameter")),
+        cd=_frozen(per_segment("normal_drag_coefficient")),
+        cv=_frozen(per_segment("damping_coefficient")),
+        ca=_frozen(per_segment("added_mass_coefficient")),
+        tether_segments=_frozen(tether_segments), leash_segments=_frozen(leash_segments),
+        tether_nodes=_frozen(tether_nodes), leash_nodes=_frozen(leash_nodes),
+        incidence=_frozen(incidence), mass_incidence=_frozen(mass_incidence),
+        body_nodes=_frozen([payload, aerostat]),
+        body_mass=_frozen([b.mass for b in bodies]),
+        body_drag_area=_frozen([b.drag_coefficient * b.frontal_area for b in bodies]),
+        body_added_volume=_frozen([b.added_mass_coefficient * b.volume for b in bodies]),
+        # The thesis gives no payload buoyancy (Section 3.1.2: gravity, drag, tethers only).
+        body_buoyancy=_frozen([0.0, scn.aerostat.buoyancy]),
+        buoyancy_reference_density=float(air(scn.aerostat.buoyancy_reference_altitude)),
+        gravity=scn.atmosphere.gravity, air=air,
+        mean_wind=MeanWind.from_scenario(scn.wind),
+        gather=_frozen(gather_ext[:, :n_free]),
+        gather_fixed=_frozen(gather_ext[:, n_free:] @ winch_xyz),
+        scatter_tension=_frozen((inc_a - inc_b)[:n_free]),
+        scatter_load=_frozen(scatter_load),
+        drag_coef=_frozen(0.5 * np.concatenate([per_segment("normal_drag_coefficient")
+                                                 * per_segment("diameter"),
+                                                 [b.drag_coefficient * b.frontal_area for b in bodies]])),
+        segment_weight_per_l0=_frozen(mu * scn.atmosphere.gravity),
+        body_weight=_frozen([b.mass * scn.atmosphere.gravity for b in bodies]),
+        body_buoyancy_per_rho=_frozen(np.array([0.0, scn.aerostat.buoyancy])
+                                      / float(air(scn.aerostat.buoyancy_reference_altitude))),
+    )

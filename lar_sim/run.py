@@ -1,0 +1,204 @@
+"""Headless runs: statics, then dynamics with the winch controllers, recorded to MCAP.
+
+The loop is the lockstep protocol of the ROS bring-up: at each control period the simulator
+measures, every controller answers with a length command, the winches take them and the
+dynamics advance one period. It records the same topics, types and metadata as a bring-up run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from lar_control import GainSchedule, make_controller
+
+from . import messages as msgs
+from . import statics
+from .errors import ScenarioError
+from .geometry import check_pointing
+from .mcap_log import LogWriter
+from .model import SystemModel, build
+from .scenario import Scenario, to_dict
+from .simulation import Measurement, Simulation
+
+
+class Progress:
+    """A one-line progress bar on stderr for runs longer than a few seconds."""
+
+    def __init__(self, total: float, label: str, enabled: bool = True, delay: float = 2.0):
+        self.total, self.label, self.enabled = total, label, enabled and total > 0
+        self.start = time.perf_counter()
+        self.delay = delay
+        self.last = 0.0
+        self.shown = False
+
+    def update(self, done: float, extra: str = "") -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        el = now - self.start
+        if el < self.delay or now - self.last < 0.5:
+            return
+        self.last = now
+        frac = min(1.0, done / self.total)
+        eta = el / frac - el if frac > 0 else math.inf
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}% eta {eta:5.0f} s {extra}")
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def metadata(scn: Scenario, seed: int, **extra) -> dict:
+    return {"scenario_yaml": scn.source_text, "scenario": json.dumps(to_dict(scn)),
+            "seed": seed, "name": scn.name, **extra}
+
+
+def record_topics(writer: LogWriter, n_tethers: int) -> None:
+    for topic in msgs.state_topics(n_tethers) + msgs.control_topics(n_tethers):
+        writer.add_topic(topic.name, topic.type, topic.latched)
+
+
+def diagnostics_status(meas: Measurement, rtf: float, rejected: int, reasons: list[str]) -> dict:
+    st = [(msgs.OK, "lar_sim/simulator", "running",
+           {"real_time_factor": f"{rtf:.3f}", "sim_time": f"{meas.t:.3f}"})]
+    if meas.slack_segments:
+        st.append((msgs.WARN, "lar_sim/tethers", f"{meas.slack_segments} slack segment(s)",
+                   {"slack_segments": meas.slack_segments}))
+    for i, h in enumerate(meas.holding):
+        if h:
+            st.append((msgs.WARN, f"lar_sim/winch_{i + 1}", "controller silent: winch holding",
+                       {"tether": i + 1}))
+    if reasons:
+        st.append((msgs.ERROR, "lar_sim/commands", "; ".join(reasons[-3:]),
+                   {"rejected_total": rejected}))
+    return msgs.diagnostic_array(meas.t, st)
+
+
+def record_state(writer: LogWriter, model: SystemModel, meas: Measurement, names, markers: bool):
+    ns = msgs.to_ns(meas.t)
+    for topic, _, m in msgs.state_messages(meas, names):
+        writer.write(topic, ns, m)
+    if markers:
+        scn = model.scenario
+        writer.write(msgs.MARKERS[0], ns, msgs.markers(
+            meas.t, meas.node_positions, model.tether_nodes, model.leash_nodes,
+            scn.aerostat.diameter, scn.payload.diameter))
+
+
+@dataclass
+class RunStats:
+    """Running extremes over every control period."""
+
+    max_in_plane: float = 0.0
+    max_out_of_plane: float = 0.0
+    tension_min: float = math.inf
+    tension_max: float = 0.0
+    power_max: float = 0.0
+
+    def add(self, m: Measurement) -> None:
+        self.max_in_plane = max(self.max_in_plane, math.hypot(m.cp_error[0], m.cp_error[1]))
+        self.max_out_of_plane = max(self.max_out_of_plane, abs(m.cp_error[2]))
+        tens = np.concatenate((m.winch_tensions, m.top_tensions))
+        self.tension_min = min(self.tension_min, float(tens.min()))
+        self.tension_max = max(self.tension_max, float(tens.max()))
+        self.power_max = max(self.power_max, float(np.max(m.winch_power)))
+
+
+def make_controllers(model: SystemModel, sim: Simulation):
+    scn = model.scenario
+    gains = GainSchedule.from_scenario(scn.controller)
+    lengths = model.tether_lengths(sim.l0)
+    return [make_controller(scn.controller.law, model.winches, i, lengths[i], gains,
+                            scn.controller.period, sim.cp_desired) for i in range(model.n_tethers)]
+
+
+def simulate(scn: Scenario, duration: float, control: bool = True, out=None, seed: int | None = None,
+             progress: bool = True, start=None, wind=None) -> dict:
+    """Run the dynamics from the statics answer; returns the summary (the --json contract)."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise ScenarioError(f"duration must be a positive number of seconds, got {duration}")
+    seed = scn.seed if seed is None else seed
+    model = build(scn)
+    p = scn.pointing
+    check_pointing(p.zenith_deg, p.azimuth_deg, p.max_zenith_deg)
+    t_stat = time.perf_counter()
+    eq = start if start is not None else statics.equilibrium(model)
+    t_stat = time.perf_counter() - t_stat
+    sim = Simulation(model, eq, wind=wind)
+    controllers = make_controllers(model, sim) if control else []
+    period = sim.period
+    n_periods = int(round(duration / period))
+    record_every = max(1, int(round(1.0 / (scn.recording.rate * period))))
+    marker_every = max(1, int(round(1.0 / (scn.recording.marker_rate * period))))
+    diag_every = max(1, int(round(1.0 / period)))
+    names = msgs.tether_names(model.n_tethers)
+    stats = RunStats()
+    writer = None
+    if out is not None:
+        writer = LogWriter(out)
+        record_topics(writer, model.n_tethers)
+        writer.add_metadata("lar_sim", metadata(scn, seed, control=control, duration=duration,
+                                                time_step=sim.dt))
+        writer.write(msgs.CP_SETPOINT[0], 0, msgs.pose_stamped(0.0, sim.cp_desired))
+    bar = Progress(n_periods, "simulate", enabled=progress)
+    reasons: list[str] = []
+    wall = time.perf_counter()
+    try:
+        for k in range(n_periods + 1):
+            meas = sim.measure()
+            stats.add(meas)
+            cmds = []
+            if controllers and k < n_periods:
+                for i, c in enumerate(controllers):
+                    cmd = c.update(meas.t, meas.top_positions[i], sim.cp_desired)
+                    cmds.append(cmd)
+                    reason = sim.winches.command(i, cmd, meas.t)
+                    if reason:
+                        reasons.append(reason)
+            if writer is not None:
+                if k % record_every == 0 or k == n_periods:
+                    record_state(writer, model, meas, names, markers=(k % marker_every == 0))
+                    ns = msgs.to_ns(meas.t)
+                    for i, cmd in enumerate(cmds):
+                        writer.write(msgs.length_cmd_topic(i)[0], ns, msgs.float64(cmd))
+                if k % diag_every == 0:
+                    rtf = meas.t / max(time.perf_counter() - wall, 1e-9)
+                    writer.write(msgs.DIAGNOSTICS[0], msgs.to_ns(meas.t),
+                                 diagnostics_status(meas, rtf, sim.winches.rejected, reasons))
+            if k == n_periods:
+                break
+            sim.advance(expect_commands=bool(controllers))
+            bar.update(k + 1, f"t={sim.t:7.2f} s")
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+    wall = time.perf_counter() - wall
+    return {
+        "max_error_in_focal_plane": stats.max_in_plane,
+        "max_error_out_of_focal_plane": stats.max_out_of_plane,
+        "tension_min": stats.tension_min,
+        "tension_max": stats.tension_max,
+        "real_time_factor": duration / wall,
+        "winch_power_max": stats.power_max,
+        "duration": duration,
+        "time_step": sim.dt,
+        "stability_limit": sim.h_max,
+        "control": control,
+        "seed": seed,
+        "statics_method": eq.method,
+        "statics_seconds": t_stat,
+        "rejected_commands": sim.winches.rejected,
+        "messages": writer.count if writer is not None else 0,
+        "out": str(out) if out is not None else None,
+    }

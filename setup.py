@@ -1,0 +1,37 @@
+"""ament_python package lar_sim (colcon build -> ros2 run lar_sim <executable>)."""
+
+from glob import glob
+
+from setuptools import setup
+
+package_name = "lar_sim"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=["lar_sim", "lar_control"],
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+    ],
+    # ROS 2 itself (rclpy, the message packages) is not listed: an apt ROS install already has
+    # it, and from PyPI it comes with requirements-ros.txt.
+    install_requires=["setuptools", "numpy", "scipy", "pyyaml", "mcap", "mcap-ros2-support"],
+    extras_require={
+        "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
+        "report": ["matplotlib"],
+        "test": ["pytest"],
+    },
+    zip_safe=True,
+    maintainer="lar_sim developers",
+    maintainer_email="lar-sim@example.org",
+    description="Multi-tethered aerostat (LAR) simulator after Zhao (2004)",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "lar-sim = lar_sim.cli:main",
+        ],
+    },
+)
