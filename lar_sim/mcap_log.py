@@ -42,7 +42,7 @@ def qos_yaml(latched: bool, depth: int = 10) -> str:
 class LogWriter:
     """Writes ROS 2 messages (dicts encoded here, or CDR bytes as received) into an MCAP."""
 
-    def __init__(self, path: str | os.PathLike, chunk_size: int = 256 * 1024):
+    def __init__(self, path: str | os.PathLike, chunk_size: int = 64 * 1024):
         self.path = Path(path)
         self._file = open(self.path, "wb")
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)

@@ -1,0 +1,27 @@
+# Set-up and entry points. `make run` / `make test` create the local virtual environment first.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: setup run test bench validate clean
+
+$(STAMP): setup.py requirements-ros.txt
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -r requirements-ros.txt -e '.[test,report]' colcon-common-extensions moordyn
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/lar-sim simulate triple_sphere --out run.mcap
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q test
+
+bench: $(STAMP)
+	$(BIN)/lar-sim bench triple_sphere --duration 20
+
+clean:
+	rm -rf $(VENV) build install log

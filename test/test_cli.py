@@ -1,0 +1,152 @@
+"""The headless CLI: the --json contracts, the MCAP log, and bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, cli_env
+
+from lar_sim import mcap_log, messages
+
+
+def run_cli(*args, check=True):
+    p = subprocess.run([sys.executable, "-m", "lar_sim.cli", *args], capture_output=True,
+                       text=True, env=cli_env(), cwd=ROOT, timeout=600)
+    if check and p.returncode != 0:
+        raise AssertionError(f"lar-sim {' '.join(args)} failed:\n{p.stdout}\n{p.stderr}")
+    return p
+
+
+def test_statics_json_contract():
+    out = json.loads(run_cli("statics", "triple_sphere", "--zenith", "60", "--azimuth", "60",
+                             "--json").stdout)
+    for key in ("unstretched_lengths", "winch_tensions", "top_tensions", "payload_position",
+                "aerostat_position", "nodes", "residual_force", "iterations"):
+        assert key in out
+    assert len(out["unstretched_lengths"]) == 3 and len(out["nodes"]) == 3
+    assert len(out["nodes"][0]) == 11  # winch to CP
+    cp = np.array(out["payload_position"])
+    assert np.linalg.norm(cp) == pytest.approx(500.0, abs=1e-9)
+    np.testing.assert_allclose(out["nodes"][2][-1], cp, atol=1e-9)
+    assert out["residual_force"] <= 1e-6
+
+
+def test_simulate_json_and_log(tmp_path):
+    """A short closed-loop run: the summary keys, and a log that decodes with the ROS 2 schemas
+    it carries (mcap-ros2-support), with the scenario YAML and seed as metadata."""
+    log = tmp_path / "run.mcap"
+    res = json.loads(run_cli("simulate", "triple_sphere", "--duration", "2", "--seed", "7",
+                             "--out", str(log), "--json").stdout)
+    for key in ("max_error_in_focal_plane", "max_error_out_of_focal_plane", "tension_min",
+                "tension_max", "real_time_factor"):
+        assert key in res
+    assert res["max_error_in_focal_plane"] < 1e-4  # controller still in its start delay
+    assert 1e4 < res["tension_min"] < res["tension_max"] < 1e5
+    from mcap_ros2.reader import read_ros2_messages
+    topics = {}
+    for m in read_ros2_messages(str(log)):
+        topics.setdefault(m.channel.topic, []).append(m)
+    expected = {t.name for t in messages.state_topics(3) + messages.control_topics(3)}
+    assert expected <= set(topics)
+    poses = topics["/lar/payload/pose"]
+    assert len(poses) == 2 * 50 + 1  # 50 Hz over 2 s, both ends
+    assert poses[-1].ros_msg.pose.position.z == pytest.approx(500.0, abs=1e-3)
+    errs = topics["/lar/cp_error"]
+    assert errs[0].ros_msg.header.frame_id == "world"
+    meta = mcap_log.read_metadata(log)["lar_sim"]
+    assert meta["seed"] == "7" and "ros__parameters" in meta["scenario_yaml"]
+    with open(log, "rb") as f:
+        from mcap.reader import make_reader
+        r = make_reader(f)
+        assert r.get_header().profile == "ros2"
+        summary = r.get_summary()
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr" and "offered_qos_profiles" in ch.metadata
+        for sc in summary.schemas.values():
+            assert sc.encoding == "ros2msg" and "/msg/" in sc.name
+        assert summary.chunk_indexes and all(ci.message_index_offsets for ci in summary.chunk_indexes)
+
+
+def test_log_round_trip_through_rclpy_types(tmp_path):
+    """Bytes we encode deserialize with rclpy's own type support to the same values."""
+    rclpy_ser = pytest.importorskip("rclpy.serialization")
+    from geometry_msgs.msg import PoseStamped
+    from lar_sim import rosmsg
+    d = messages.pose_stamped(12.345, [1.0, -2.0, 500.0])
+    m = rclpy_ser.deserialize_message(rosmsg.encode("geometry_msgs/msg/PoseStamped", d), PoseStamped)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec) == (12, 345_000_000)
+    assert (m.pose.position.x, m.pose.position.y, m.pose.position.z) == (1.0, -2.0, 500.0)
+
+
+BAD_SCENARIO = """/**:
+  ros__parameters:
+{body}
+"""
+
+
+def _scenario_text(**replace):
+    text = (ROOT / "config" / "triple_sphere.yaml").read_text()
+    for old, new in replace.items():
+        assert old in text
+        text = text.replace(old, new)
+    return text
+
+
+@pytest.mark.parametrize("case", ["zenith", "unknown_key", "nan", "missing_file", "broken_yaml",
+                                  "nan_override"])
+def test_bad_input_is_named_and_writes_nothing(tmp_path, case):
+    out = tmp_path / "run.mcap"
+    args = ["simulate"]
+    if case == "zenith":
+        args += ["triple_sphere", "--zenith", "75"]
+        expect = "zenith angle 75.0 deg is outside the workspace"
+    elif case == "unknown_key":
+        f = tmp_path / "s.yaml"
+        f.write_text(_scenario_text(**{"      exponent: 0.19": "      exponent: 0.19\n      gustiness: 3.0"}))
+        args += [str(f)]
+        expect = "unknown scenario key 'wind.gustiness'"
+    elif case == "nan":
+        f = tmp_path / "s.yaml"
+        f.write_text(_scenario_text(**{"      mass: 610.0": "      mass: .nan"}))
+        args += [str(f)]
+        expect = "'aerostat.mass' must be finite"
+    elif case == "missing_file":
+        args += [str(tmp_path / "nope.yaml")]
+        expect = "scenario file not found"
+    elif case == "broken_yaml":
+        f = tmp_path / "s.yaml"
+        f.write_text("/**:\n  ros__parameters:\n    name: [unclosed\n")
+        args += [str(f)]
+        expect = "not valid YAML"
+    else:
+        args += ["triple_sphere", "--wind-speed", "nan"]
+        expect = "'wind.speed' must be finite"
+    p = run_cli(*args, "--duration", "1", "--out", str(out), check=False)
+    assert p.returncode != 0
+    assert expect in p.stderr
+    assert "Traceback" not in p.stderr
+    assert not out.exists()
+
+
+def test_corrupt_log_is_reported_and_recoverable(tmp_path):
+    """A log cut mid-file (as by SIGKILL) is refused with a recovery hint; recover keeps every
+    complete chunk."""
+    log = tmp_path / "run.mcap"
+    run_cli("simulate", "triple_sphere", "--duration", "3", "--no-control", "--out", str(log))
+    data = log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(mcap_log.LogError, match="recover"):
+        list(mcap_log.read_messages(cut))
+    fixed = tmp_path / "fixed.mcap"
+    p = run_cli("recover", str(cut), "--out", str(fixed))
+    n = int(p.stdout.split()[1])
+    original = [(t, ns) for t, _, ns, _ in mcap_log.read_messages(log)]
+    recovered = [(t, ns) for t, _, ns, _ in mcap_log.read_messages(fixed)]
+    assert 0 < n <= len(original) and len(recovered) == n
+    assert set(recovered) <= set(original)
+    assert mcap_log.read_metadata(fixed)["lar_sim"]["seed"] == "1"

@@ -1,0 +1,125 @@
+"""Dynamics (thesis Section 4.1): open-loop runs from the statics, conservation, no compression."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lar_sim import dynamics, model as model_mod, statics
+from lar_sim.environment import WindField
+from lar_sim.integrators import rk4_boundary_radius, rk4_step
+from lar_sim.simulation import Simulation
+from conftest import TABLE_3_3
+
+
+def _max_errors(sim, duration):
+    e = []
+    for _ in range(int(round(duration / sim.period))):
+        sim.advance()
+        e.append(sim.measure().cp_error)
+    e = np.array(e)
+    return float(np.max(np.hypot(e[:, 0], e[:, 1]))), float(np.max(np.abs(e[:, 2])))
+
+
+@pytest.mark.parametrize("za,az", TABLE_3_3)
+def test_open_loop_from_refined_statics_stays_within_0_1_mm(refined_case, za, az):
+    """Table 3.3 cases, 60 s open loop, no turbulence, from the refined equilibrium: the CP moves
+    less than 0.1 mm in and out of the focal plane (the thesis, from its midpoint-lumped statics,
+    saw up to 1.5 mm and 3 mm, Fig. 3.10)."""
+    m, eq = refined_case(za, az)
+    inp, out = _max_errors(Simulation(m, eq), 60.0)
+    assert inp <= 1e-4
+    assert out <= 1e-4
+
+
+def test_open_loop_from_fitzsimmons_drifts_by_thesis_millimetres(fitzsimmons_case):
+    """Started from the midpoint-lumped Fitzsimmons answer the CP drifts, as in the thesis'
+    Fig. 3.10 (1.5 mm in plane, 3 mm out of it): here between 0.1 and 5 mm over 20 s."""
+    m, eq = fitzsimmons_case(60.0, 0.0)
+    inp, out = _max_errors(Simulation(m, eq), 20.0)
+    assert 1e-4 < max(inp, out) < 5e-3
+
+
+def _conservative(scn):
+    """No wind, no drag, no internal damping, constant air density: a conservative system."""
+    return scn.with_overrides(**{
+        "wind.speed": 0.0, "tether.normal_drag_coefficient": 0.0,
+        "leash.normal_drag_coefficient": 0.0, "tether.damping_coefficient": 0.0,
+        "leash.damping_coefficient": 0.0, "aerostat.drag_coefficient": 0.0,
+        "payload.drag_coefficient": 0.0, "atmosphere.model": "constant"})
+
+
+def _perturbed_run(scn, duration, dt):
+    m = model_mod.build(scn)
+    eq = statics.equilibrium(m, 0.0, 0.0)
+    X = eq.positions.copy()
+    X[m.aerostat] += [2.0, 1.0, -0.5]  # displace the aerostat: the leash and tethers ring
+    V = np.zeros_like(X)
+    inp = dynamics.make_inputs(m, X, eq.l0)
+    wind = WindField(m.mean_wind)
+    y = dynamics.pack(X, V)
+    f = lambda t, yy: dynamics.rhs(m, t, yy, inp, wind)  # noqa: E731
+    E = [dynamics.mechanical_energy(m, X, V, eq.l0)]
+    E_eq = dynamics.mechanical_energy(m, eq.positions, V, eq.l0)
+    t = 0.0
+    for k in range(int(round(duration / dt))):
+        y = rk4_step(f, t, y, dt)
+        t = (k + 1) * dt
+        if (k + 1) % 100 == 0:
+            Xk, Vk = dynamics.split(m, y)
+            E.append(dynamics.mechanical_energy(m, Xk, Vk, eq.l0))
+    return np.array(E), E[0] - E_eq
+
+
+def test_energy_is_conserved_without_dissipation(scn):
+    """Undamped, drag-free, constant density: RK4 (1 ms) keeps the total mechanical energy over
+    60 s to within 0.1 % of the perturbation energy. RK4's energy error per step for a mode of
+    frequency w is ~ (w h)^6 / 72; the stiffest undamped mode (leash node, w ~ 126 rad/s) gives
+    5e-8 per step, 3e-3 over 60 000 steps of that mode's share, and most of the perturbation sits
+    in slow modes, so 1e-3 of the total is a real bound."""
+    E, dE0 = _perturbed_run(_conservative(scn), 60.0, 1e-3)
+    assert dE0 > 1e3  # the perturbation stores > 1 kJ
+    assert np.max(np.abs(E - E[0])) <= 1e-3 * dE0
+
+
+def test_energy_decreases_with_internal_damping(scn):
+    """With Eq. 4.3's damping on (still no wind or drag), the energy only goes down."""
+    damped = _conservative(scn).with_overrides(**{
+        "tether.damping_coefficient": 10000.0, "leash.damping_coefficient": 10000.0})
+    E, dE0 = _perturbed_run(damped, 10.0, 1e-3)
+    assert np.all(np.diff(E) <= 1e-6 * dE0)
+    assert E[0] - E[-1] > 0.05 * dE0
+
+
+def test_slack_segment_carries_no_compression(model, refined_case):
+    """A segment shorter than its unstretched length carries nothing, whatever its stretch
+    rate; a taut segment being compressed fast is never pushed (tension + damping >= 0)."""
+    m, eq = refined_case(0.0, 0.0)
+    X, V = eq.positions, np.zeros_like(eq.positions)
+    l0 = eq.l0.copy()
+    seg = m.tether_segments[1, 4]
+    _, _, _, _, length, _ = dynamics.segment_kinematics(m, X, V)
+    l0[seg] = length[seg] * 1.01  # slack
+    V = V.copy()
+    V[m.tether_nodes[1, 5]] = [0.0, 0.0, -50.0]  # upper node rushing down: compressing
+    wind = WindField(m.mean_wind)
+    _, f = dynamics.forces(m, 0.0, X, V, l0, np.zeros_like(l0), wind)
+    assert f[seg] == 0.0
+    assert np.all(f >= 0.0)
+    # Taut but compressing faster than the tension can resist: damping would push; it may not.
+    V2 = np.zeros_like(X)
+    V2[m.tether_nodes[0, 5]] = -1e3 * (X[m.tether_nodes[0, 5]] - X[m.tether_nodes[0, 4]]) / 130.0
+    _, f2 = dynamics.forces(m, 0.0, X, V2, eq.l0, np.zeros_like(l0), wind)
+    assert f2[m.tether_segments[0, 4]] == 0.0
+
+
+def test_time_step_respects_rk4_stability_limit(refined_case):
+    """The automatic step stays below the RK4 limit of the linearised system, which is set by a
+    strongly damped (real) mode of about -1770 1/s: the leash node's -2 C_v / m."""
+    m, eq = refined_case(0.0, 0.0)
+    sim = Simulation(m, eq)
+    assert sim.dt <= 0.7 * sim.h_max * (1 + 1e-12)
+    lam = sim.limiting_eigenvalue
+    m_leash = m.scenario.leash.linear_density * 50.0
+    assert lam.real == pytest.approx(-2 * 1e4 / m_leash, rel=0.05)
+    assert rk4_boundary_radius(np.array([math.pi]))[0] == pytest.approx(2.785, abs=1e-3)
