@@ -9,7 +9,7 @@ package_name = "lar_sim"
 setup(
     name=package_name,
     version="0.1.0",
-    packages=["lar_sim", "lar_control"],
+    packages=["lar_sim", "lar_sim.nodes", "lar_control"],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -32,6 +32,11 @@ setup(
     entry_points={
         "console_scripts": [
             "lar-sim = lar_sim.cli:main",
+            "simulator = lar_sim.nodes.simulator:main",
+            "winch_controller = lar_control.node:main",
+            "statics_server = lar_sim.nodes.statics_server:main",
+            "recorder = lar_sim.nodes.recorder:main",
+            "replay = lar_sim.nodes.replay:main",
         ],
     },
 )

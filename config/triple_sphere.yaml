@@ -19,6 +19,9 @@
       zenith_deg: 0.0            # Table 3.3 case 1
       azimuth_deg: 0.0
       max_zenith_deg: 60.0       # largest zenith angle the thesis analyses (Table 3.3); beyond it unvalidated
+      # Not in the thesis: the setpoint moves between pointings along a great circle of the
+      # R sphere at this rate (1 deg/s = 8.7 m/s at R = 500 m, well inside the winch rate limit).
+      slew_rate_deg_s: 1.0
 
     atmosphere:
       model: isa                 # ISO 2533 standard atmosphere (troposphere), density at each point's altitude

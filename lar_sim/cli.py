@@ -90,6 +90,13 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_bringup(args) -> int:
+    from .bringup import bringup
+
+    return bringup(args.scenario, args.duration, args.out, args.clock, law=args.law,
+                   real_time_factor=args.real_time_factor)
+
+
 def cmd_recover(args) -> int:
     from .mcap_log import recover
 
@@ -121,6 +128,16 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--no-moordyn", action="store_true", help="skip the MoorDyn reference")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench)
+
+    s = sub.add_parser("bringup", help="start the ROS 2 node graph (simulator, controllers, "
+                       "statics server, recorder) without ros2 launch")
+    s.add_argument("scenario")
+    s.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    s.add_argument("--out", metavar="RUN.mcap", help="record the run")
+    s.add_argument("--clock", default="lockstep", choices=["realtime", "fast", "lockstep"])
+    s.add_argument("--law", default="", help="controller law (pid, scheduled); default: scenario")
+    s.add_argument("--real-time-factor", type=float, default=1.0)
+    s.set_defaults(func=cmd_bringup)
 
     s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")
     s.add_argument("log")

@@ -132,15 +132,39 @@ def state_topics(n_tethers: int) -> list[Topic]:
 
 
 def control_topics(n_tethers: int) -> list[Topic]:
-    return ([Topic(*CP_SETPOINT, latched=True)]
+    return ([Topic(*CP_SETPOINT, latched=True), Topic(*EQUILIBRIUM, latched=True)]
             + [Topic(*length_cmd_topic(i)) for i in range(n_tethers)])
 
 
+EQUILIBRIUM = ("/lar/statics/equilibrium", "sensor_msgs/msg/JointState")
+
+
+def equilibrium_message(t: float, model, eq) -> dict:
+    """JointState: tether_i (position = unstretched length, effort = winch tension), then
+    cp_x, cp_y, cp_z (position = the CP the equilibrium holds)."""
+    n = model.n_tethers
+    L = eq.tether_lengths(model)
+    return {"header": header(t), "name": tether_names(n) + ["cp_x", "cp_y", "cp_z"],
+            "position": [float(x) for x in L] + [float(c) for c in eq.desired_cp],
+            "velocity": [], "effort": [float(x) for x in eq.winch_tensions] + [0.0, 0.0, 0.0]}
+
+
+def stamp_to_time(st: dict) -> float:
+    """The float time a node reads back from a header stamp (controllers use this, headless too)."""
+    return st["sec"] + st["nanosec"] * 1e-9
+
+
+def control_rate_messages(meas) -> list[tuple[str, str, dict]]:
+    """Published every control period: the clock and what the winch controllers read."""
+    t = meas.t
+    return ([(*CLOCK, {"clock": stamp(t)})]
+            + [(*top_position_topic(i), point_stamped(t, p)) for i, p in enumerate(meas.top_positions)])
+
+
 def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:
-    """(topic, type, message) for one Measurement, without markers and diagnostics."""
+    """(topic, type, message) at the recording rate (markers and diagnostics apart)."""
     t = meas.t
     out = [
-        (*CLOCK, {"clock": stamp(t)}),
         (*PAYLOAD_POSE, pose_stamped(t, meas.payload_position)),
         (*AEROSTAT_POSE, pose_stamped(t, meas.aerostat_position)),
         (*PAYLOAD_TWIST, twist_stamped(t, meas.payload_velocity)),
@@ -156,5 +180,4 @@ def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:
         (*WIND_AEROSTAT, vector3_stamped(t, meas.wind_aerostat)),
         (*CP_ERROR, vector3_stamped(t, meas.cp_error)),
     ]
-    out += [(*top_position_topic(i), point_stamped(t, p)) for i, p in enumerate(meas.top_positions)]
     return out

@@ -24,6 +24,7 @@ from .geometry import check_pointing
 from .mcap_log import LogWriter
 from .model import SystemModel, build
 from .scenario import Scenario, to_dict
+from .driver import StateEmitter, status_list
 from .simulation import Measurement, Simulation
 
 
@@ -66,33 +67,6 @@ def metadata(scn: Scenario, seed: int, **extra) -> dict:
 def record_topics(writer: LogWriter, n_tethers: int) -> None:
     for topic in msgs.state_topics(n_tethers) + msgs.control_topics(n_tethers):
         writer.add_topic(topic.name, topic.type, topic.latched)
-
-
-def diagnostics_status(meas: Measurement, rtf: float, rejected: int, reasons: list[str]) -> dict:
-    st = [(msgs.OK, "lar_sim/simulator", "running",
-           {"real_time_factor": f"{rtf:.3f}", "sim_time": f"{meas.t:.3f}"})]
-    if meas.slack_segments:
-        st.append((msgs.WARN, "lar_sim/tethers", f"{meas.slack_segments} slack segment(s)",
-                   {"slack_segments": meas.slack_segments}))
-    for i, h in enumerate(meas.holding):
-        if h:
-            st.append((msgs.WARN, f"lar_sim/winch_{i + 1}", "controller silent: winch holding",
-                       {"tether": i + 1}))
-    if reasons:
-        st.append((msgs.ERROR, "lar_sim/commands", "; ".join(reasons[-3:]),
-                   {"rejected_total": rejected}))
-    return msgs.diagnostic_array(meas.t, st)
-
-
-def record_state(writer: LogWriter, model: SystemModel, meas: Measurement, names, markers: bool):
-    ns = msgs.to_ns(meas.t)
-    for topic, _, m in msgs.state_messages(meas, names):
-        writer.write(topic, ns, m)
-    if markers:
-        scn = model.scenario
-        writer.write(msgs.MARKERS[0], ns, msgs.markers(
-            meas.t, meas.node_positions, model.tether_nodes, model.leash_nodes,
-            scn.aerostat.diameter, scn.payload.diameter))
 
 
 @dataclass
@@ -138,10 +112,6 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
     controllers = make_controllers(model, sim) if control else []
     period = sim.period
     n_periods = int(round(duration / period))
-    record_every = max(1, int(round(1.0 / (scn.recording.rate * period))))
-    marker_every = max(1, int(round(1.0 / (scn.recording.marker_rate * period))))
-    diag_every = max(1, int(round(1.0 / period)))
-    names = msgs.tether_names(model.n_tethers)
     stats = RunStats()
     writer = None
     if out is not None:
@@ -150,6 +120,13 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
         writer.add_metadata("lar_sim", metadata(scn, seed, control=control, duration=duration,
                                                 time_step=sim.dt))
         writer.write(msgs.CP_SETPOINT[0], 0, msgs.pose_stamped(0.0, sim.cp_desired))
+        writer.write(msgs.EQUILIBRIUM[0], 0, msgs.equilibrium_message(0.0, model, eq))
+
+    def emit(topic, _type, t, m):
+        if writer is not None:
+            writer.write(topic, msgs.to_ns(t), m)
+
+    emitter = StateEmitter(model, period, emit)
     bar = Progress(n_periods, "simulate", enabled=progress)
     reasons: list[str] = []
     wall = time.perf_counter()
@@ -157,26 +134,21 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
         for k in range(n_periods + 1):
             meas = sim.measure()
             stats.add(meas)
-            cmds = []
-            if controllers and k < n_periods:
+            status = None
+            if writer is not None and k % emitter.diag_every == 0:
+                rtf = meas.t / max(time.perf_counter() - wall, 1e-9)
+                status = status_list(meas, rtf, sim.winches.rejected, reasons)
+            emitter.emit(meas, k, final=(k == n_periods), status=status)
+            if k == n_periods:
+                break
+            if controllers:
+                t_ctrl = msgs.stamp_to_time(msgs.stamp(meas.t))  # as a node reads it
                 for i, c in enumerate(controllers):
-                    cmd = c.update(meas.t, meas.top_positions[i], sim.cp_desired)
-                    cmds.append(cmd)
+                    cmd = c.update(t_ctrl, meas.top_positions[i], sim.cp_desired)
+                    emit(msgs.length_cmd_topic(i)[0], None, meas.t, msgs.float64(cmd))
                     reason = sim.winches.command(i, cmd, meas.t)
                     if reason:
                         reasons.append(reason)
-            if writer is not None:
-                if k % record_every == 0 or k == n_periods:
-                    record_state(writer, model, meas, names, markers=(k % marker_every == 0))
-                    ns = msgs.to_ns(meas.t)
-                    for i, cmd in enumerate(cmds):
-                        writer.write(msgs.length_cmd_topic(i)[0], ns, msgs.float64(cmd))
-                if k % diag_every == 0:
-                    rtf = meas.t / max(time.perf_counter() - wall, 1e-9)
-                    writer.write(msgs.DIAGNOSTICS[0], msgs.to_ns(meas.t),
-                                 diagnostics_status(meas, rtf, sim.winches.rejected, reasons))
-            if k == n_periods:
-                break
             sim.advance(expect_commands=bool(controllers))
             bar.update(k + 1, f"t={sim.t:7.2f} s")
     finally:

@@ -32,6 +32,7 @@ class Pointing:
     zenith_deg: float
     azimuth_deg: float
     max_zenith_deg: float  # edge of the workspace
+    slew_rate_deg_s: float  # angular rate of the setpoint path between pointings [deg/s]
 
 
 @dataclass(frozen=True)
@@ -310,6 +311,7 @@ def _validate(obj, prefix):
     elif isinstance(obj, Pointing):
         if not 0 < obj.max_zenith_deg < 90:
             raise ScenarioError(f"'{prefix}max_zenith_deg' must be in (0, 90)")
+        _positive(obj, prefix, "slew_rate_deg_s")
     elif isinstance(obj, Scenario):
         _positive(obj, prefix, "duration", allow_zero=True)
 

@@ -1,0 +1,181 @@
+"""Winch-controller node, one process per tether.
+
+``ros2 run lar_sim winch_controller --ros-args --params-file config/triple_sphere.yaml -p tether:=2``
+
+Subscribes ``/lar/cp_setpoint`` (PoseStamped: desired payload pose), ``/lar/tether_<i>/top_position``
+(PointStamped: the tether's actual top node) and ``/lar/statics/equilibrium`` (JointState:
+position = unstretched lengths of the equilibrium for the setpoint); publishes
+``/lar/tether_<i>/length_cmd`` (Float64: commanded total unstretched length).
+
+The law is the scenario's ``controller.law`` (``pid``: Eq. 4.6; ``scheduled``: per-winch gains
+scaled with tether length), overridable with ``-p law:=scheduled``. With ``mode:=reactive``
+(what lockstep uses) it answers each new top position exactly once; with ``mode:=timer`` it
+commands at its own ``controller.period`` from the latest top position.
+
+On a new pointing the statics server publishes the new equilibrium and a smooth setpoint path;
+the base length of Eq. 4.6 (l_u10) then follows the equilibrium lengths in proportion to the
+setpoint's progress along that path (feed-forward), the PID acting on the remaining error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from lar_sim import messages as msgs
+from lar_sim.geometry import winch_positions
+
+from .pid import GainSchedule, make_controller
+
+OWN = {"tether": 1, "law": "", "mode": "timer"}
+
+
+class WinchControllerNode:
+    """Built lazily so that importing lar_control needs no rclpy."""
+
+    def __new__(cls, *a, **kw):
+        from rclpy.node import Node
+
+        from lar_sim.nodes.common import (LATCHED_QOS, STATE_QOS, message_class, scenario_from_node,
+                                          steady_clock)
+
+        class _Node(Node):
+            def __init__(self):
+                super().__init__("winch_controller", automatically_declare_parameters_from_overrides=True)
+                self.scn, own = scenario_from_node(self, OWN)
+                self.index = int(own["tether"]) - 1
+                n = self.scn.n_tethers
+                if not 0 <= self.index < n:
+                    raise ValueError(f"tether must be 1..{n}, got {own['tether']}")
+                self.law = own["law"] or self.scn.controller.law
+                self.mode = own["mode"]
+                self.winches = winch_positions(self.scn.geometry)
+                self.gains = GainSchedule.from_scenario(self.scn.controller)
+                self.period = self.scn.controller.period
+                self.ctrl = None
+                self.setpoint = None
+                self.equilibrium = None  # (cp, length of this tether)
+                self.last = None  # (stamp ns, top position)
+                self.answered = -1
+                self.last_cmd = None
+                self.pub = self.create_publisher(message_class(msgs.FLOAT64),
+                                                 msgs.length_cmd_topic(self.index)[0], STATE_QOS)
+                self.create_subscription(message_class(msgs.CP_SETPOINT[1]), msgs.CP_SETPOINT[0],
+                                         self.on_setpoint, LATCHED_QOS)
+                self.create_subscription(message_class("sensor_msgs/msg/JointState"),
+                                         "/lar/statics/equilibrium", self.on_equilibrium, LATCHED_QOS)
+                self.create_subscription(message_class(msgs.POINT_STAMPED),
+                                         msgs.top_position_topic(self.index)[0], self.on_top, STATE_QOS)
+                if self.mode == "timer":
+                    self.create_timer(self.period, self.on_timer)
+                elif self.mode == "reactive":
+                    self.create_timer(0.05, self.answer, clock=steady_clock())  # retry until ready
+                else:
+                    raise ValueError(f"mode must be timer or reactive, got {self.mode!r}")
+                self.Float64 = message_class(msgs.FLOAT64)
+
+            def on_equilibrium(self, msg):
+                """The newest equilibrium: this tether's length and the CP it was solved for
+                (entries cp_x, cp_y, cp_z after the tethers)."""
+                names = list(msg.name)
+                try:
+                    L = float(msg.position[names.index(f"tether_{self.index + 1}")])
+                    cp = np.array([msg.position[names.index(k)] for k in ("cp_x", "cp_y", "cp_z")])
+                except ValueError:
+                    self.get_logger().warn("equilibrium message without this tether or its CP")
+                    return
+                self.equilibrium = (cp, L)
+                if self.ctrl is None and self.setpoint is not None:
+                    self._make()
+
+            def on_setpoint(self, msg):
+                p = msg.pose.position
+                cp = np.array([p.x, p.y, p.z])
+                if not np.all(np.isfinite(cp)):
+                    return
+                self.setpoint = cp
+                if self.ctrl is None and self.equilibrium is not None:
+                    self._make()
+
+            def _make(self):
+                self.ctrl = make_controller(self.law, self.winches, self.index, self.equilibrium[1],
+                                            self.gains, self.period, self.setpoint)
+
+            def _base_length(self):
+                """Feed-forward l_u10: the newest equilibrium's length, plus the change of the
+                straight winch-to-setpoint distance since that equilibrium's CP (exactly the
+                equilibrium's length when the setpoint is its CP)."""
+                cp, L = self.equilibrium
+                w = self.winches[self.index]
+                return L + (float(np.linalg.norm(self.setpoint - w)) - float(np.linalg.norm(cp - w)))
+
+            def on_top(self, msg):
+                p = msg.point
+                st = msg.header.stamp
+                self.last = (st.sec * 1_000_000_000 + st.nanosec,
+                             msgs.stamp_to_time({"sec": st.sec, "nanosec": st.nanosec}),
+                             np.array([p.x, p.y, p.z]))
+                if self.mode == "reactive":
+                    self.answer()
+
+            def compute(self):
+                _, t, top = self.last
+                self.ctrl.initial_length = self._base_length()
+                return self.ctrl.update(t, top, self.setpoint)
+
+            def send(self, value):
+                m = self.Float64()
+                m.data = float(value)
+                self.pub.publish(m)
+
+            def answer(self):
+                """Reactive: one command per new top position, once ready and heard."""
+                if self.ctrl is None or self.last is None or self.last[0] == self.answered:
+                    return
+                if self.pub.get_subscription_count() == 0:
+                    return
+                self.answered = self.last[0]
+                self.last_cmd = self.compute()
+                self.send(self.last_cmd)
+
+            def on_timer(self):
+                if self.ctrl is None or self.last is None:
+                    return
+                self.send(self.compute())
+
+        return _Node()
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    from rclpy.utilities import remove_ros_args
+
+    ap = argparse.ArgumentParser(
+        prog="winch_controller", description="lar_sim winch controller (one per tether): "
+        "subscribes /lar/cp_setpoint, /lar/tether_<i>/top_position, /lar/statics/equilibrium; "
+        "publishes /lar/tether_<i>/length_cmd. Parameters: the scenario file, tether:=N, "
+        "law:=pid|scheduled, mode:=timer|reactive.")
+    ap.parse_args(remove_ros_args(argv)[1:])
+    import rclpy
+
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = WinchControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except Exception as exc:  # a bad parameter: say which, exit non-zero
+        print(f"winch_controller: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""Recorder node: every /lar topic, /clock, /diagnostics and /rosout into a rosbag2-style MCAP.
+
+``ros2 run lar_sim recorder --ros-args -p output:=run.mcap [--params-file config/triple_sphere.yaml]``
+
+Subscribes raw (CDR bytes as published) to each topic as it appears, with a durability that
+matches its publishers (so latched topics are caught), and writes one channel per topic with
+the publisher's QoS as ``offered_qos_profiles``. log_time is the receive time on the /clock when
+there is one, else the wall clock; publish_time is the header stamp when the message has one.
+The scenario (when given as parameters) and seed go into ``lar_sim`` metadata. SIGINT/SIGTERM
+finalize the file; after a SIGKILL, ``lar-sim recover`` rebuilds it from its complete chunks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+
+from ..errors import LarSimError
+from ..mcap_log import LogWriter
+from ..run import metadata
+from .common import install_signal_handlers, scenario_from_node, steady_clock
+
+OWN = {"output": "run.mcap", "prefixes": ["/lar", "/clock", "/diagnostics", "/rosout"]}
+
+
+class RecorderNode(Node):
+    def __init__(self):
+        super().__init__("recorder", automatically_declare_parameters_from_overrides=True)
+        try:
+            scn, own = scenario_from_node(self, OWN)
+        except LarSimError:
+            scn, own = None, {k: self.get_parameter(k).value if self.has_parameter(k) else v
+                              for k, v in OWN.items()}
+            for k, v in OWN.items():
+                if not self.has_parameter(k):
+                    self.declare_parameter(k, v)
+                own[k] = self.get_parameter(k).value
+        self.prefixes = tuple(own["prefixes"])
+        self.writer = LogWriter(own["output"])
+        if scn is not None:
+            self.writer.add_metadata("lar_sim", metadata(scn, scn.seed, recorder=True))
+        self.clock_ns = None
+        self.subs = {}
+        self.create_timer(0.1, self.discover, clock=steady_clock())
+        self.discover()
+        self.get_logger().info(f"recording to {own['output']}")
+
+    def discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or not topic.startswith(self.prefixes) or not types:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                         else DurabilityPolicy.VOLATILE))
+            type_name = types[0]
+            from .common import message_class
+            try:
+                cls = message_class(type_name)
+            except (ImportError, AttributeError):
+                self.get_logger().warn(f"cannot record {topic}: type {type_name} not installed")
+                self.subs[topic] = None
+                continue
+            self.writer.add_topic(topic, type_name, latched)
+            self.subs[topic] = self.create_subscription(
+                cls, topic, lambda data, topic=topic: self.on_message(topic, data), qos, raw=True)
+
+    def on_message(self, topic: str, data: bytes):
+        if topic == "/clock" and len(data) >= 12:
+            sec = int.from_bytes(data[4:8], "little", signed=True)
+            nsec = int.from_bytes(data[8:12], "little")
+            self.clock_ns = sec * 1_000_000_000 + nsec
+        t = self.clock_ns if self.clock_ns is not None else time.time_ns()
+        pub = t
+        if topic != "/clock" and len(data) >= 12 and topic.startswith("/lar") and self._stamped(topic):
+            pub = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
+                   + int.from_bytes(data[8:12], "little"))
+        if not self.writer.closed:
+            self.writer.write(topic, t, data, publish_ns=pub)
+
+    _UNSTAMPED = ("length_cmd", "/lar/winches/power", "/lar/markers")
+
+    def _stamped(self, topic: str) -> bool:
+        return not any(s in topic for s in self._UNSTAMPED)
+
+    def close(self):
+        if not self.writer.closed:
+            self.writer.close()
+            self.get_logger().info(f"wrote {self.writer.count} messages to {self.writer.path}")
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    ap = argparse.ArgumentParser(
+        prog="recorder", description="lar_sim recorder: /lar topics, /clock, /diagnostics and "
+        "/rosout into a rosbag2-compatible MCAP. Parameters: output:=run.mcap, and optionally the "
+        "scenario file (stored as metadata).")
+    ap.parse_args(remove_ros_args(argv)[1:])
+    rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = RecorderNode()
+    stop = {"now": False}
+
+    def on_stop():
+        stop["now"] = True
+
+    install_signal_handlers(on_stop)
+    try:
+        while not stop["now"] and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.1)
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

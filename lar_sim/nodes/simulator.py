@@ -1,0 +1,246 @@
+"""Simulator node: the dynamics, publishing the state and taking winch length commands.
+
+``ros2 run lar_sim simulator --ros-args --params-file config/triple_sphere.yaml [-p clock:=lockstep]``
+
+Clock modes (parameter ``clock``):
+- ``realtime``: one control period per (period / real_time_factor) of wall time; a late tick
+  catches up and counts a deadline miss.
+- ``fast``: as fast as it computes.
+- ``lockstep``: after publishing period k the simulator waits for one command from every
+  controller before it advances; a controller silent for ``lockstep_timeout`` wall seconds is
+  dropped from the wait (its winch then holds). Results do not depend on the machine's load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+from .. import messages as msgs
+from .. import rosmsg, statics
+from ..driver import StateEmitter, status_list
+from ..errors import LarSimError
+from ..geometry import focal_plane_basis, pointing_of
+from ..model import build
+from ..simulation import Simulation
+from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node, steady_clock
+
+OWN = {"clock": "realtime", "real_time_factor": 1.0, "stop_time": 0.0, "lockstep_timeout": 2.0,
+       "controllers": True, "wait_for_recorder": False}
+
+
+class SimulatorNode(Node):
+    def __init__(self):
+        super().__init__("simulator", automatically_declare_parameters_from_overrides=True)
+        self.scn, own = scenario_from_node(self, OWN)
+        self.mode = own["clock"]
+        if self.mode not in ("realtime", "fast", "lockstep"):
+            raise LarSimError(f"clock must be realtime, fast or lockstep, got {self.mode!r}")
+        self.rtf_target = float(own["real_time_factor"])
+        self.duration = float(own["stop_time"])
+        self.lockstep_timeout = float(own["lockstep_timeout"])
+        self.expect_commands = bool(own["controllers"])
+        self.wait_for_recorder = bool(own["wait_for_recorder"])
+        self.model = build(self.scn)
+        eq = statics.equilibrium(self.model)
+        self.sim = Simulation(self.model, eq)
+        n = self.model.n_tethers
+        self.n = n
+        self._pubs = {}
+        for topic in msgs.state_topics(n):
+            self._pubs[topic.name] = self.create_publisher(message_class(topic.type), topic.name,
+                                                           STATE_QOS)
+        self._cmd_subs = [self.create_subscription(
+            message_class(msgs.FLOAT64), msgs.length_cmd_topic(i)[0],
+            lambda m, i=i: self.on_command(i, m.data), STATE_QOS) for i in range(n)]
+        self.create_subscription(message_class(msgs.CP_SETPOINT[1]), msgs.CP_SETPOINT[0],
+                                 self.on_setpoint, LATCHED_QOS)
+        self.emitter = StateEmitter(self.model, self.sim.period, self.publish)
+        self.reasons: list[str] = []
+        self.k = 0
+        self.deadline_misses = 0
+        self.wall0 = None
+        self.pending: dict[int, float] = {}
+        self.active = set(range(n))  # controllers waited for in lockstep
+        self.wait_start = None
+        self.done = False
+        self.get_logger().info(
+            f"{self.scn.name}: clock {self.mode}, step {1e3 * self.sim.dt:.3f} ms, "
+            f"period {1e3 * self.sim.period:.1f} ms")
+        if self.mode == "lockstep":
+            self.create_timer(0.05, self.lockstep_watchdog, clock=steady_clock())
+            self._started = False
+        elif self.mode == "fast":
+            self.create_timer(0.0, self.tick_fast, clock=steady_clock())
+        else:
+            self.create_timer(self.sim.period / self.rtf_target, self.tick_realtime, clock=steady_clock())
+
+    # -- messages ----------------------------------------------------------------------------
+    def publish(self, topic, type_name, t, m):
+        self._pubs[topic].publish(rosmsg.encode(type_name, m))
+
+    def on_setpoint(self, msg):
+        p = msg.pose.position
+        cp = np.array([p.x, p.y, p.z])
+        if not np.all(np.isfinite(cp)):
+            return
+        self.sim.cp_desired = cp
+        _, za, az = pointing_of(cp)
+        self.sim.basis = focal_plane_basis(za, az)
+
+    def on_command(self, i: int, value: float):
+        reason = self.sim.winches.command(i, float(value), self.sim.t)
+        if reason:
+            self.reasons.append(reason)
+            self.get_logger().warn(f"rejected: {reason}")
+        if self.mode == "lockstep" and self.wait_start is not None:
+            self.pending[i] = value
+            self.active.add(i)
+            if self.active <= set(self.pending):
+                self.step_lockstep()
+
+    # -- stepping ----------------------------------------------------------------------------
+    def emit_state(self):
+        meas = self.sim.measure()
+        status = None
+        if self.k % self.emitter.diag_every == 0:
+            wall = time.perf_counter() - (self.wall0 or time.perf_counter())
+            rtf = meas.t / wall if wall > 0 else 0.0
+            status = status_list(meas, rtf, self.sim.winches.rejected, self.reasons,
+                                 self.deadline_misses)
+        self.emitter.emit(meas, self.k, final=self.finished(), status=status)
+
+    def finished(self) -> bool:
+        return self.duration > 0 and self.sim.t >= self.duration - 1e-9
+
+    def advance(self):
+        self.sim.advance(expect_commands=self.expect_commands)
+        self.k += 1
+
+    def stop(self):
+        if not self.done:
+            self.done = True
+            self.get_logger().info(f"finished at t = {self.sim.t:.3f} s")
+
+    def tick_fast(self):
+        if self.done:
+            return
+        if self.wall0 is None:
+            self.wall0 = time.perf_counter()
+            self.emit_state()
+        self.advance()
+        self.emit_state()
+        if self.finished():
+            self.stop()
+
+    def tick_realtime(self):
+        if self.done:
+            return
+        now = time.perf_counter()
+        if self.wall0 is None:
+            self.wall0 = now
+            self.emit_state()
+            return
+        due = int((now - self.wall0) * self.rtf_target / self.sim.period)
+        behind = due - self.k
+        if behind > 1:
+            self.deadline_misses += behind - 1
+        for _ in range(max(1, behind)):
+            self.advance()
+            self.emit_state()
+            if self.finished():
+                self.stop()
+                return
+
+    def lockstep_watchdog(self):
+        if self.done:
+            return
+        now = time.perf_counter()
+        if not self._started:
+            # Start once every controller's command publisher has been discovered.
+            ready = all(self.count_publishers(msgs.length_cmd_topic(i)[0]) > 0
+                        for i in range(self.n)) or not self.expect_commands
+            if self.wait_for_recorder:  # every state topic matched (the recorder subscribes all)
+                ready = ready and all(p.get_subscription_count() > 0 for p in self._pubs.values())
+            if not ready and now - getattr(self, "_last_wait_log", 0.0) > 2.0:
+                self._last_wait_log = now
+                unmatched = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
+                cmd = [i + 1 for i in range(self.n)
+                       if self.count_publishers(msgs.length_cmd_topic(i)[0]) == 0]
+                self.get_logger().info(f"lockstep: waiting for controllers {cmd} and "
+                                       f"subscribers on {unmatched if self.wait_for_recorder else []}")
+            if ready:
+                self._started = True
+                self.wall0 = now
+                self.wait_start = now
+                self.emit_state()
+                if not self.expect_commands:
+                    self.create_timer(0.0, self.tick_fast, clock=steady_clock())
+                    self.wait_start = None
+            return
+        if self.wait_start is not None and now - self.wait_start > self.lockstep_timeout:
+            missing = self.active - set(self.pending)
+            if missing:
+                self.get_logger().warn(
+                    f"lockstep: no command from tether(s) {sorted(i + 1 for i in missing)} in "
+                    f"{self.lockstep_timeout} s; going on without them (their winches hold)")
+                self.active -= missing
+                self.step_lockstep()
+
+    def step_lockstep(self):
+        self.pending.clear()
+        self.wait_start = None
+        self.advance()
+        self.emit_state()
+        if self.finished():
+            self.stop()
+            return
+        self.wait_start = time.perf_counter()
+        if not self.active:
+            self.wait_start = None
+            self.create_timer(0.0, self._step_without_controllers, clock=steady_clock())
+
+    def _step_without_controllers(self):
+        if not self.done and not self.active:
+            self.step_lockstep()
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    ap = argparse.ArgumentParser(
+        prog="simulator", description="lar_sim simulator node: publishes the aerostat system's state, "
+        "takes /lar/tether_<i>/length_cmd. Parameters: the scenario file (--ros-args "
+        "--params-file config/triple_sphere.yaml) and clock:=realtime|fast|lockstep, "
+        "real_time_factor, stop_time (simulated seconds; 0 = run until stopped), lockstep_timeout, controllers.")
+    ap.parse_args(remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = SimulatorNode()
+        while rclpy.ok() and not node.done:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        # Let subscribers drain the last messages before leaving.
+        end = time.perf_counter() + 0.5
+        while rclpy.ok() and time.perf_counter() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    except LarSimError as exc:
+        print(f"simulator: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,188 @@
+"""Statics server node: equilibria for pointing requests, and the setpoint path to them.
+
+``ros2 run lar_sim statics_server --ros-args --params-file config/triple_sphere.yaml``
+
+- service ``/lar/statics/compute`` (nav_msgs/srv/GetPlan): request.goal = desired payload pose
+  in ``world``; request.tolerance = CP force tolerance of Eq. 3.13 [N] (0: the scenario's);
+  response.plan = the equilibrium shape, one PoseStamped per body and node, frame_id naming it:
+  ``payload``, ``aerostat``, ``tether_<i>/node_<k>`` (k = 0 at the winch .. n at the CP) and
+  ``leash/node_<k>`` (0 at the payload .. at the aerostat): 2 + n_t (n_ts + 1) + n_ls + 1
+  poses, 38 for the triple tether. An empty plan, and a logged reason, when none exists.
+- every solve publishes ``/lar/statics/equilibrium`` (JointState, transient-local): names
+  tether_1..n with position = unstretched length and effort = winch tension, then cp_x, cp_y,
+  cp_z with position = the CP the equilibrium was solved for.
+- topic ``/lar/pointing_request`` (PoseStamped): solve, publish the equilibrium, then move
+  ``/lar/cp_setpoint`` (transient-local) from the current setpoint to the new CP along a great
+  circle at ``pointing.slew_rate_deg_s`` (sim time). A request outside the workspace, off the
+  focal sphere or non-finite is rejected with its reason on the log and /diagnostics; the
+  previous setpoint stays.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+import numpy as np
+import rclpy
+from rclpy.node import Node
+from rclpy.utilities import remove_ros_args
+
+from .. import messages as msgs
+from .. import rosmsg, statics
+from ..errors import LarSimError
+from ..geometry import check_pointing, pointing_of
+from ..model import build
+from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node
+
+OWN = {"setpoint_rate": 10.0}
+
+
+def plan_poses(t: float, model, eq) -> list[dict]:
+    P = model.extended(eq.positions)
+    out = [msgs.pose_stamped(t, eq.positions[model.payload], "payload"),
+           msgs.pose_stamped(t, eq.positions[model.aerostat], "aerostat")]
+    for i in range(model.n_tethers):
+        for k, idx in enumerate(model.tether_nodes[i]):
+            out.append(msgs.pose_stamped(t, P[idx], f"tether_{i + 1}/node_{k}"))
+    for k, idx in enumerate(model.leash_nodes):
+        out.append(msgs.pose_stamped(t, P[idx], f"leash/node_{k}"))
+    return out
+
+
+def slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """Great-circle interpolation between two points (radius interpolated linearly)."""
+    ra, rb = np.linalg.norm(a), np.linalg.norm(b)
+    ua, ub = a / ra, b / rb
+    omega = math.acos(max(-1.0, min(1.0, float(ua @ ub))))
+    if omega < 1e-12:
+        u = ua
+    else:
+        u = (math.sin((1 - s) * omega) * ua + math.sin(s * omega) * ub) / math.sin(omega)
+    return (ra + (rb - ra) * s) * u
+
+
+class StaticsServerNode(Node):
+    def __init__(self):
+        super().__init__("statics_server", automatically_declare_parameters_from_overrides=True)
+        self.scn, own = scenario_from_node(self, OWN)
+        self.model = build(self.scn)
+        self.eq_pub = self.create_publisher(message_class("sensor_msgs/msg/JointState"),
+                                            "/lar/statics/equilibrium", LATCHED_QOS)
+        self.sp_pub = self.create_publisher(message_class(msgs.CP_SETPOINT[1]),
+                                            msgs.CP_SETPOINT[0], LATCHED_QOS)
+        self.diag_pub = self.create_publisher(message_class(msgs.DIAGNOSTICS[1]),
+                                              msgs.DIAGNOSTICS[0], STATE_QOS)
+        GetPlan = message_class("nav_msgs/srv/GetPlan")
+        self.create_service(GetPlan, "/lar/statics/compute", self.on_compute)
+        self.create_subscription(message_class(msgs.CP_SETPOINT[1]), "/lar/pointing_request",
+                                 self.on_pointing, STATE_QOS)
+        eq = statics.equilibrium(self.model)
+        self.setpoint = eq.desired_cp.copy()
+        self.publish_equilibrium(eq)
+        self.publish_setpoint(self.setpoint)
+        self.path = None  # (start, end, t_start, duration)
+        self.create_timer(1.0 / float(own["setpoint_rate"]), self.on_timer)
+        self.get_logger().info(f"initial pointing solved: residual {eq.residual_force:.2e} N")
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def publish_equilibrium(self, eq):
+        self.eq_pub.publish(rosmsg.encode("sensor_msgs/msg/JointState",
+                                          msgs.equilibrium_message(self.now_s(), self.model, eq)))
+
+    def publish_setpoint(self, cp):
+        self.sp_pub.publish(rosmsg.encode(msgs.CP_SETPOINT[1], msgs.pose_stamped(self.now_s(), cp)))
+
+    def reject(self, reason: str):
+        self.get_logger().error(f"pointing rejected: {reason}")
+        self.diag_pub.publish(rosmsg.encode(msgs.DIAGNOSTICS[1], msgs.diagnostic_array(
+            self.now_s(), [(msgs.ERROR, "lar_sim/statics_server", f"pointing rejected: {reason}", {})])))
+
+    def solve(self, pos, tolerance: float = 0.0):
+        """The refined equilibrium for a CP, or raise LarSimError with the reason."""
+        cp = np.array([pos.x, pos.y, pos.z], dtype=float)
+        if not np.all(np.isfinite(cp)):
+            raise LarSimError(f"non-finite CP {cp.tolist()}")
+        r, za, az = pointing_of(cp)
+        R = self.scn.geometry.focal_radius
+        if not 0.8 * R <= r <= 1.2 * R:
+            raise LarSimError(f"CP at {r:.1f} m from the reflector centre is off the focal sphere "
+                              f"(R = {R:g} m, accepted 0.8 R .. 1.2 R)")
+        check_pointing(za, az, self.scn.pointing.max_zenith_deg)
+        model = self.model
+        if tolerance and tolerance > 0:
+            model = build(self.scn.with_overrides(**{"statics.force_tolerance": float(tolerance)}))
+        eq = statics.refine(model, statics.fitzsimmons(model, cp))
+        return model, eq
+
+    def on_compute(self, request, response):
+        try:
+            model, eq = self.solve(request.goal.pose.position, request.tolerance)
+        except LarSimError as exc:
+            self.reject(str(exc))
+            response.plan.header.frame_id = "world"
+            return response
+        self.publish_equilibrium(eq)
+        t = self.now_s()
+        Pose = message_class("geometry_msgs/msg/PoseStamped")
+        from rclpy.serialization import deserialize_message
+        response.plan.header.frame_id = "world"
+        response.plan.poses = [deserialize_message(rosmsg.encode("geometry_msgs/msg/PoseStamped", d), Pose)
+                               for d in plan_poses(t, model, eq)]
+        return response
+
+    def on_pointing(self, msg):
+        try:
+            _, eq = self.solve(msg.pose.position)
+        except LarSimError as exc:
+            self.reject(str(exc))
+            return
+        self.publish_equilibrium(eq)
+        start, end = self.setpoint.copy(), eq.desired_cp.copy()
+        ang = math.degrees(math.acos(max(-1.0, min(1.0, float(
+            start @ end / (np.linalg.norm(start) * np.linalg.norm(end)))))))
+        self.path = (start, end, self.now_s(), ang / self.scn.pointing.slew_rate_deg_s)
+        self.get_logger().info(f"re-pointing by {ang:.2f} deg over {self.path[3]:.1f} s")
+
+    def on_timer(self):
+        if self.path is None:
+            return
+        start, end, t0, dur = self.path
+        s = 1.0 if dur <= 0 else min(1.0, max(0.0, (self.now_s() - t0) / dur))
+        # Smooth start and stop: cosine easing of the path parameter.
+        self.setpoint = slerp(start, end, 0.5 - 0.5 * math.cos(math.pi * s))
+        self.publish_setpoint(self.setpoint)
+        if s >= 1.0:
+            self.setpoint = end
+            self.path = None
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    ap = argparse.ArgumentParser(
+        prog="statics_server", description="lar_sim statics server: service /lar/statics/compute "
+        "(nav_msgs/srv/GetPlan), topic /lar/pointing_request -> /lar/statics/equilibrium and "
+        "/lar/cp_setpoint. Parameters: the scenario file, setpoint_rate [Hz].")
+    ap.parse_args(remove_ros_args(argv)[1:])
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = StaticsServerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except LarSimError as exc:
+        print(f"statics_server: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
