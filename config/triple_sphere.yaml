@@ -6,7 +6,7 @@
 /**:
   ros__parameters:
     name: triple_sphere
-    seed: 1                      # turbulence seed (no turbulence in this scenario yet)
+    seed: 1                      # turbulence seed
     duration: 60.0               # [s] default run length for `lar-sim simulate`
 
     geometry:
@@ -35,8 +35,12 @@
       gradient_height: 500.0     # z_g of Eq. 3.17; the profile is constant above it
       exponent: 0.19             # Eq. 3.17, rural terrain
       direction_deg: 180.0       # wind angle from +X to the wind vector (180 blows toward -X), Section 3.4
-      turbulence:
-        enabled: false           # added in a later issue (Nahon 1999 model replacement)
+      turbulence:                # replaces Nahon (1999)'s model, see lar_sim/turbulence.py
+        enabled: false           # off for the statics/dynamics match of Section 3.4
+        intensity_scale: 1.0     # MIL-HDBK-1797 low-altitude intensities from the 20 ft wind
+        sample_rate: 20.0        # [Hz] precomputed series; 10 Hz Nyquist >> the 1 Hz band that matters
+        coherence_decay: 12.0    # IEC 61400-1 ed. 3 exponential coherence
+        coherence_length: 340.2  # [m] IEC 61400-1: L_c = 8.1 x 42 m
 
     tether:                      # Table 3.2
       diameter: 0.0185

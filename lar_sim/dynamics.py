@@ -1,8 +1,11 @@
 """Equations of motion of the lumped-mass system (thesis Section 4.1), vectorized over nodes.
 
 Every segment is a spring-damper carrying only tension (Fig. 4.1): EA (l - l0) / l0 when taut,
-plus the internal damping of Eq. 4.3 on the rate of stretch, and nothing when slack (a cable
-carries no compression). Each segment's weight and cross-flow drag are split half to each end
+plus the internal damping of Eq. 4.3, C_v times the rate of stretch dl/dt (the relative velocity
+of its ends along it), and nothing when slack (a cable carries no compression). As in Eq. 4.3 the
+reel rate of a winch does not enter the damping: reeling changes the tension only through l0.
+(With the reel rate subtracted, as a material strain-rate model would, the damper passes
+C_v dl0/dt straight to the tether and the Eq. 4.6 loop with the thesis' k_d = 2 s goes unstable.) Each segment's weight and cross-flow drag are split half to each end
 node, and so is its mass (Eq. 4.4). The payload (Eq. 4.2) and the aerostat (Eq. 4.1) are point
 masses at the top of the tethers and of the leash, with weight, buoyancy, drag and added mass.
 
@@ -65,8 +68,7 @@ def node_masses(model: SystemModel, X: np.ndarray, l0: np.ndarray) -> np.ndarray
 _ONES3 = np.ones(3)
 
 
-def forces(model: SystemModel, t: float, X: np.ndarray, V: np.ndarray, l0: np.ndarray,
-           l0_rate: np.ndarray, wind):
+def forces(model: SystemModel, t: float, X: np.ndarray, V: np.ndarray, l0: np.ndarray, wind):
     """Net force on every free node (n_free, 3) and the internal force of every segment.
 
     Written as a few dense products with precomputed incidence maps (model.gather, scatter_*):
@@ -78,7 +80,7 @@ def forces(model: SystemModel, t: float, X: np.ndarray, V: np.ndarray, l0: np.nd
     dx = G[:ns]
     length = np.sqrt((dx * dx) @ _ONES3)
     tangent = dx / length[:, None]
-    stretch_rate = (Gv[:ns] * tangent) @ _ONES3 - l0_rate
+    stretch_rate = (Gv[:ns] * tangent) @ _ONES3  # Eq. 4.3
     f_int = np.maximum(model.EA * (length - l0) / l0 + model.cv * stretch_rate, 0.0) * (length > l0)
 
     points = G[ns:]  # segment midpoints, then payload and aerostat
@@ -109,7 +111,7 @@ def rhs(model: SystemModel, t: float, y: np.ndarray, inp: StepInputs, wind) -> n
     """dy/dt: the 180 first-order ODEs of Section 4.1 (for three tethers of 10 segments)."""
     X, V = split(model, y)
     l0 = inp.l0 + inp.l0_rate * (t - inp.t0)
-    F, _ = forces(model, t, X, V, l0, inp.l0_rate, wind)
+    F, _ = forces(model, t, X, V, l0, wind)
     return np.concatenate((V.ravel(), (F * inp.inv_mass).ravel()))
 
 

@@ -70,15 +70,17 @@ class MeanWind:
 class WindField:
     """Mean profile plus an optional gust field; ``velocity(t, points)`` is the only entry point.
 
-    ``gusts`` is any object with ``velocity(t, points) -> (N, 3)``; None means steady wind.
+    ``gusts`` is any object with ``velocity(t, points, ids) -> (N, 3)``; None means steady wind.
     """
 
     def __init__(self, mean: MeanWind, gusts=None):
         self.mean = mean
         self.gusts = gusts
 
-    def velocity(self, t: float, points: np.ndarray) -> np.ndarray:
+    def velocity(self, t: float, points: np.ndarray, ids=None) -> np.ndarray:
+        """Air velocity (N, 3) at points (N, 3). ``ids`` names the gust stations of the points;
+        None means all stations in their order (segment midpoints, payload, aerostat)."""
         u = self.mean.velocity(points)
         if self.gusts is not None:
-            u = u + self.gusts.velocity(t, points)
+            u = u + self.gusts.velocity(t, points, ids)
         return u

@@ -108,6 +108,9 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
     t_stat = time.perf_counter()
     eq = start if start is not None else statics.equilibrium(model)
     t_stat = time.perf_counter() - t_stat
+    if wind is None:
+        from .turbulence import wind_for
+        wind = wind_for(model, eq.positions, duration, seed)
     sim = Simulation(model, eq, wind=wind)
     controllers = make_controllers(model, sim) if control else []
     period = sim.period

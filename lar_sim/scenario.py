@@ -47,6 +47,10 @@ class Atmosphere:
 @dataclass(frozen=True)
 class Turbulence:
     enabled: bool
+    intensity_scale: float  # multiplies the MIL-HDBK-1797 intensities
+    sample_rate: float  # [Hz] of the precomputed gust series
+    coherence_decay: float  # a of the IEC 61400-1 coherence
+    coherence_length: float  # L_c of the IEC 61400-1 coherence [m]
 
 
 @dataclass(frozen=True)
@@ -306,6 +310,9 @@ def _validate(obj, prefix):
                   "position_tolerance", "max_iterations", "refine_force_tolerance")
         if not 0 < obj.alpha <= 1:
             raise ScenarioError(f"'{prefix}alpha' must be in (0, 1]")
+    elif isinstance(obj, Turbulence):
+        _positive(obj, prefix, "intensity_scale", "sample_rate", "coherence_decay",
+                  "coherence_length")
     elif isinstance(obj, Recording):
         _positive(obj, prefix, "rate", "marker_rate")
     elif isinstance(obj, Pointing):

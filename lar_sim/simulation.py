@@ -163,10 +163,10 @@ class Simulation:
         m = self.model
         X, V = dynamics.split(m, self.y)
         _, _, va, vb, length, tangent = dynamics.segment_kinematics(m, X, V)
-        rate = np.einsum("ij,ij->i", vb - va, tangent) - self._rate
+        rate = np.einsum("ij,ij->i", vb - va, tangent)
         f = dynamics.internal_force(m, length, self.l0, rate)
         pts = X[[m.payload, m.aerostat]]
-        wind = self.wind.velocity(self.t, pts)
+        wind = self.wind.velocity(self.t, pts, ids=[m.n_segments, m.n_segments + 1])
         winch_t = f[self.lower]
         return Measurement(
             t=self.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),

@@ -388,7 +388,6 @@ def refine(model: SystemModel, start: Equilibrium, tol: float | None = None) -> 
     free = np.ones(model.n_free, bool)
     free[model.payload] = False
     zeros_v = np.zeros((model.n_free, 3))
-    zero_rate = np.zeros(model.n_segments)
     nt = model.n_tethers
     if nt != 3:
         raise StaticsError("refine: square only for 3 tethers")
@@ -401,7 +400,7 @@ def refine(model: SystemModel, start: Equilibrium, tol: float | None = None) -> 
 
     def residual(x):
         X, l0 = unpack(x)
-        F, _ = dynamics.forces(model, 0.0, X, zeros_v, l0, zero_rate, wind)
+        F, _ = dynamics.forces(model, 0.0, X, zeros_v, l0, wind)
         return F.ravel()
 
     def fun_jac(x):

@@ -103,13 +103,13 @@ def test_slack_segment_carries_no_compression(model, refined_case):
     V = V.copy()
     V[m.tether_nodes[1, 5]] = [0.0, 0.0, -50.0]  # upper node rushing down: compressing
     wind = WindField(m.mean_wind)
-    _, f = dynamics.forces(m, 0.0, X, V, l0, np.zeros_like(l0), wind)
+    _, f = dynamics.forces(m, 0.0, X, V, l0, wind)
     assert f[seg] == 0.0
     assert np.all(f >= 0.0)
     # Taut but compressing faster than the tension can resist: damping would push; it may not.
     V2 = np.zeros_like(X)
     V2[m.tether_nodes[0, 5]] = -1e3 * (X[m.tether_nodes[0, 5]] - X[m.tether_nodes[0, 4]]) / 130.0
-    _, f2 = dynamics.forces(m, 0.0, X, V2, eq.l0, np.zeros_like(l0), wind)
+    _, f2 = dynamics.forces(m, 0.0, X, V2, eq.l0, wind)
     assert f2[m.tether_segments[0, 4]] == 0.0
 
 

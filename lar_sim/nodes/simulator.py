@@ -49,7 +49,10 @@ class SimulatorNode(Node):
         self.wait_for_recorder = bool(own["wait_for_recorder"])
         self.model = build(self.scn)
         eq = statics.equilibrium(self.model)
-        self.sim = Simulation(self.model, eq)
+        from ..turbulence import wind_for
+        span = self.duration if self.duration > 0 else 3600.0  # gusts repeat after the span
+        wind = wind_for(self.model, eq.positions, span, self.scn.seed)
+        self.sim = Simulation(self.model, eq, wind=wind)
         n = self.model.n_tethers
         self.n = n
         self._pubs = {}

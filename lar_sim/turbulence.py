@@ -1,0 +1,166 @@
+"""Atmospheric turbulence: von Karman gusts (MIL-HDBK-1797), spatially correlated, precomputed.
+
+The thesis superimposes the turbulence model of Nahon (1999) on the Eq. 3.17 mean profile without
+spelling it out; this module replaces it with a standard one.
+
+Point spectra (MIL-HDBK-1797, von Karman form, converted to one-sided temporal spectra in Hz
+with Taylor's hypothesis at the local mean speed U):
+    S_u(f) = 4 s_u^2 (L_u/U) / [1 + 70.8 (f L_u/U)^2]^(5/6)
+    S_v(f) = 4 s_v^2 (L_v/U) [1 + 755.2 (f L_v/U)^2] / [1 + 283.2 (f L_v/U)^2]^(11/6), same for w,
+each integrating to s^2. Low altitude (h in ft, 10 < h < 1000): L_u = 2 L_v = h / (0.177 +
+0.000823 h)^1.2, 2 L_w = h, s_w = 0.1 W_20, s_u = s_v = s_w / (0.177 + 0.000823 h)^0.4, with W_20 the
+mean wind at 20 ft (from Eq. 3.17 here). Medium/high altitude (h > 2000 ft): L_u = 2 L_v = 2 L_w =
+2500 ft; between 1000 and 2000 ft the scales are interpolated linearly. The intensities are held at
+their 1000 ft values above 1000 ft (the handbook's high-altitude intensities come from a
+probability-of-exceedance table, not from the mean wind; holding them keeps the gusts tied to the
+same W_20). ``intensity_scale`` multiplies all three s.
+
+Spatial correlation: each component is synthesised (Veers 1988, Sandia SAND88-0152) at fixed
+stations (every segment's midpoint, the payload and the aerostat, at their equilibrium positions;
+they move by centimetres to a metre, against length scales of hundreds of metres) with the
+cross-spectrum S_jk(f) = sqrt(S_j S_k) coh_jk(f) exp(-i 2 pi f dx_jk / U_c): the IEC 61400-1
+coherence coh = exp(-a sqrt((f d / U_c)^2 + (0.12 d / L_c)^2)) over the separation d across the
+wind (cross-wind and vertical), and along the wind the phase lag of a frozen field advected with
+the mean wind over the along-wind separation dx (Taylor's hypothesis), U_c the mean wind at the
+stations' mean height. The matrix stays positive semi-definite: a diagonal unitary phase
+transform of an exponential (Laplacian) kernel of the cross-wind coordinates. The Cholesky factor of S(f) mixes unit-modulus
+random phases (seeded) and an inverse FFT gives every station's series on a uniform time grid,
+periodic over the generated span. During integration a gust is one linear interpolation in time:
+the generation cost stays off the hot path.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+FT = 0.3048  # m per ft
+
+
+@dataclass(frozen=True)
+class GustParameters:
+    sigma: np.ndarray  # (n, 3) standard deviations of u, v, w [m/s]
+    length: np.ndarray  # (n, 3) von Karman scales L_u, L_v, L_w [m]
+    mean_speed: np.ndarray  # (n,) local mean wind [m/s]
+
+
+def mil_hdbk_1797(z: np.ndarray, w20: float, intensity_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(sigma (n, 3), L (n, 3)) of u, v, w at altitudes z [m] (see module docstring)."""
+    h = np.clip(np.asarray(z, dtype=float) / FT, 10.0, None)  # ft
+    h_low = np.minimum(h, 1000.0)
+    base = 0.177 + 0.000823 * h_low
+    Lu_low = h_low / base ** 1.2
+    Lw_low = h_low / 2.0
+    s_w = 0.1 * w20 * np.ones_like(h)
+    s_uv = s_w / base ** 0.4
+    sigma = intensity_scale * np.column_stack([s_uv, s_uv, s_w])
+    # 1000 -> 2000 ft: scales blend linearly to 2500 ft (L_u) / 1250 ft (L_v, L_w).
+    s = np.clip((h - 1000.0) / 1000.0, 0.0, 1.0)
+    Lu = (1 - s) * Lu_low + s * 2500.0
+    Lv = (1 - s) * Lu_low / 2 + s * 1250.0
+    Lw = (1 - s) * Lw_low + s * 1250.0
+    return sigma, FT * np.column_stack([Lu, Lv, Lw])
+
+
+def von_karman_psd(f: np.ndarray, sigma, L, U, component: int) -> np.ndarray:
+    """One-sided PSD [m^2/s^2/Hz] at frequencies f [Hz] for u (0), v (1) or w (2)."""
+    f = np.asarray(f, dtype=float)
+    x = f * L / U
+    if component == 0:
+        return 4 * sigma ** 2 * (L / U) / (1 + 70.8 * x ** 2) ** (5 / 6)
+    return 4 * sigma ** 2 * (L / U) * (1 + 755.2 * x ** 2) / (1 + 283.2 * x ** 2) ** (11 / 6)
+
+
+def iec_coherence(f, d, U_c, decay: float, coherence_length: float):
+    """IEC 61400-1 exponential coherence for separation d [m] at f [Hz]."""
+    return np.exp(-decay * np.sqrt((f * d / U_c) ** 2 + (0.12 * d / coherence_length) ** 2))
+
+
+class GustField:
+    """Precomputed gust time series at fixed stations; ``at(t)`` -> (n_stations, 3) [m/s]."""
+
+    def __init__(self, stations: np.ndarray, mean_wind, duration: float, seed: int,
+                 sample_rate: float = 20.0, intensity_scale: float = 1.0, decay: float = 12.0,
+                 coherence_length: float = 340.2, convection_height: float | None = None):
+        stations = np.atleast_2d(np.asarray(stations, dtype=float))
+        self.stations = stations
+        n = stations.shape[0]
+        self.dt = 1.0 / sample_rate
+        nt = 1 << max(4, math.ceil(math.log2(max(duration, 1.0) * sample_rate + 2)))
+        self.nt = nt
+        self.period = nt * self.dt
+        df = 1.0 / self.period
+        freqs = np.arange(1, nt // 2) * df  # skip 0 (no mean) and Nyquist
+        U = np.maximum(mean_wind.speed_at(stations[:, 2]), 0.1)
+        w20 = float(mean_wind.speed_at(20 * FT))
+        sigma, L = mil_hdbk_1797(stations[:, 2], w20, intensity_scale)
+        self.params = GustParameters(sigma, L, U)
+        zc = float(np.mean(stations[:, 2])) if convection_height is None else convection_height
+        U_c = max(float(mean_wind.speed_at(zc)), 0.1)
+        self.convection_speed = U_c
+        e = mean_wind.direction
+        along = stations @ e
+        dx = along[:, None] - along[None, :]
+        rel = stations[:, None, :] - stations[None, :, :]
+        # Separation across the wind (horizontal cross-wind and vertical): the coherence decays
+        # over it; along the wind the field is frozen and only delayed (Taylor).
+        d = np.linalg.norm(rel - dx[:, :, None] * e[None, None, :], axis=2)
+        rng = np.random.default_rng(seed)
+        series = np.empty((3, nt, n))
+        for c in range(3):
+            phi = np.exp(2j * np.pi * rng.random((freqs.size, n)))
+            spec = np.zeros((nt, n), dtype=complex)
+            for a in range(0, freqs.size, 512):  # frequency blocks bound the memory
+                f = freqs[a:a + 512]
+                S = von_karman_psd(f[:, None], sigma[None, :, c], L[None, :, c], U[None, :], c)
+                coh = iec_coherence(f[:, None, None], d[None], U_c, decay, coherence_length)
+                phase = np.exp(-2j * np.pi * f[:, None, None] * dx[None] / U_c)
+                amp = np.sqrt(S)
+                Smat = amp[:, :, None] * amp[:, None, :] * coh * phase
+                Smat += (1e-12 * np.max(S, axis=1))[:, None, None] * np.eye(n)  # numerical safety
+                H = np.linalg.cholesky(Smat)  # S = H H^*
+                spec[1 + a:1 + a + f.size] = np.sqrt(2 * df) * np.einsum("mjk,mk->mj", H, phi[a:a + f.size])
+            series[c] = np.real(np.fft.ifft(spec, axis=0)) * nt
+        # Components in the wind frame (u along the wind, v across it horizontally, w up).
+        v_dir = np.array([-e[1], e[0], 0.0])
+        self._frame = np.vstack([e, v_dir, [0.0, 0.0, 1.0]])  # rows
+        g = np.einsum("ctn,cj->tnj", series, self._frame)  # (nt, n, 3) world frame
+        self.samples = np.concatenate([g, g[:1]], axis=0)  # wrap for interpolation
+        self.samples.setflags(write=False)
+        self.components = series  # (3, nt, n) u, v, w
+        self.freqs = freqs
+
+    def at(self, t: float) -> np.ndarray:
+        """Gust velocity (n_stations, 3) at time t (periodic over the generated span)."""
+        x = (t % self.period) / self.dt
+        i = int(x)
+        w = x - i
+        s = self.samples
+        return s[i] + w * (s[i + 1] - s[i])
+
+    def velocity(self, t: float, points=None, ids=None) -> np.ndarray:
+        g = self.at(t)
+        return g if ids is None else g[ids]
+
+
+def stations_of(model, positions: np.ndarray) -> np.ndarray:
+    """Gust stations in the order the right-hand side asks for air velocity: every segment's
+    midpoint, then the payload and the aerostat (at the given node positions)."""
+    P = model.extended(positions)
+    mids = 0.5 * (P[model.seg_a] + P[model.seg_b])
+    return np.vstack([mids, positions[model.payload], positions[model.aerostat]])
+
+
+def wind_for(model, positions: np.ndarray, duration: float, seed: int):
+    """The scenario's wind field: mean profile, plus gusts when turbulence is enabled."""
+    from .environment import WindField
+
+    tb = model.scenario.wind.turbulence
+    if not tb.enabled:
+        return WindField(model.mean_wind)
+    gusts = GustField(stations_of(model, positions), model.mean_wind, duration, seed,
+                      sample_rate=tb.sample_rate, intensity_scale=tb.intensity_scale,
+                      decay=tb.coherence_decay, coherence_length=tb.coherence_length)
+    return WindField(model.mean_wind, gusts)

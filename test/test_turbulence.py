@@ -1,0 +1,109 @@
+"""Turbulence: von Karman spectra (MIL-HDBK-1797), variance, PSD, spatial decorrelation."""
+
+import numpy as np
+import pytest
+from scipy.signal import csd, welch
+
+from lar_sim.environment import MeanWind
+from lar_sim.turbulence import GustField, iec_coherence, mil_hdbk_1797, von_karman_psd
+
+WIND = MeanWind(10.0, 500.0, 0.19, np.array([-1.0, 0.0, 0.0]))  # 180 deg, Eq. 3.17
+
+
+def _band_variance(g, j, c):
+    S = von_karman_psd(g.freqs, g.params.sigma[j, c], g.params.length[j, c],
+                       g.params.mean_speed[j], c)
+    return float(np.sum(S) / g.period)
+
+
+def test_von_karman_spectra_integrate_to_the_variance():
+    f = np.logspace(-7, 3, 200001)
+    for c in range(3):
+        S = von_karman_psd(f, 0.5, 300.0, 10.0, c)
+        assert np.trapezoid(S, f) == pytest.approx(0.25, rel=2e-3)
+
+
+def test_mil_hdbk_1797_low_altitude_values():
+    """At 500 ft with W20 = 30 kt-equivalent: the handbook's closed forms."""
+    sigma, L = mil_hdbk_1797(np.array([500 * 0.3048]), w20=10.0)
+    base = 0.177 + 0.000823 * 500
+    assert sigma[0, 2] == pytest.approx(1.0)
+    assert sigma[0, 0] == pytest.approx(1.0 / base ** 0.4)
+    assert L[0, 0] == pytest.approx(0.3048 * 500 / base ** 1.2)
+    assert L[0, 1] == pytest.approx(L[0, 0] / 2) and L[0, 2] == pytest.approx(0.3048 * 250)
+
+
+@pytest.fixture(scope="module")
+def field():
+    # Three stations at 300 m: a reference, one 10 m across the wind, one 1200 m across it, and
+    # one 400 m downwind (wind toward -X).
+    st = np.array([[0.0, 0.0, 300.0], [0.0, 10.0, 300.0], [0.0, 1200.0, 300.0], [-400.0, 0.0, 300.0]])
+    return GustField(st, WIND, duration=3600.0, seed=11)
+
+
+def test_variance_within_5_percent(field):
+    for j in range(4):
+        for c in range(3):
+            target = _band_variance(field, j, c)
+            got = float(np.var(field.components[c][:, j]))
+            assert got == pytest.approx(target, rel=0.05), (j, c)
+
+
+def test_psd_within_20_percent_over_0_005_to_1_hz(field):
+    fs = 1.0 / field.dt
+    for c in range(3):
+        x = field.components[c][:, 0]
+        f, P = welch(x, fs=fs, nperseg=8192, detrend=False)
+        target = von_karman_psd(f, field.params.sigma[0, c], field.params.length[0, c],
+                                field.params.mean_speed[0], c)
+        edges = np.logspace(np.log10(0.005), 0.0, 9)  # eight log bands across 0.005-1 Hz
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            sel = (f >= lo) & (f < hi)
+            assert np.mean(P[sel]) == pytest.approx(np.mean(target[sel]), rel=0.2), (c, lo)
+
+
+def _model_correlation(field, j, k, c):
+    """Correlation coefficient implied by the cross-spectrum model (no along-wind lag)."""
+    p = field.params
+    S = [von_karman_psd(field.freqs, p.sigma[i, c], p.length[i, c], p.mean_speed[i], c) for i in (j, k)]
+    rel = field.stations[j] - field.stations[k]
+    d = np.linalg.norm(rel - (rel @ WIND.direction) * WIND.direction)  # across the wind
+    coh = iec_coherence(field.freqs, d, field.convection_speed, 12.0, 340.2)
+    return float(np.sum(np.sqrt(S[0] * S[1]) * coh) / np.sqrt(np.sum(S[0]) * np.sum(S[1])))
+
+
+def test_points_far_apart_decorrelate_as_the_model_says(field):
+    """10 m apart: strongly correlated; 1200 m apart (a winch spacing): nearly independent; both
+    as the IEC coherence predicts (within 0.1 in correlation coefficient)."""
+    for c in range(3):
+        near = np.corrcoef(field.components[c][:, 0], field.components[c][:, 1])[0, 1]
+        far = np.corrcoef(field.components[c][:, 0], field.components[c][:, 2])[0, 1]
+        assert near == pytest.approx(_model_correlation(field, 0, 1, c), abs=0.1)
+        assert far == pytest.approx(_model_correlation(field, 0, 2, c), abs=0.1)
+        assert near > 0.7 and abs(far) < 0.15
+
+
+def test_frozen_field_arrives_downwind_later(field):
+    """Taylor's hypothesis: the station 400 m downwind sees the gusts 400 m / U_c later: the
+    cross-spectrum's phase grows as 2 pi f tau, tau = 400 / U_c (fitted over 0.005-0.05 Hz),
+    within 10 %; and along the wind the field is frozen: the lagged correlation is near 1."""
+    u0, u3 = field.components[0][:, 0], field.components[0][:, 3]
+    f, P = csd(u0, u3, fs=1.0 / field.dt, nperseg=8192, detrend=False)
+    sel = (f >= 0.005) & (f <= 0.05)
+    phase = np.unwrap(np.angle(P[sel]))
+    tau = abs(np.polyfit(2 * np.pi * f[sel], phase, 1)[0])
+    assert tau == pytest.approx(400.0 / field.convection_speed, rel=0.1)
+    lag = int(round(400.0 / field.convection_speed / field.dt))
+    assert np.corrcoef(u0[:-lag], u3[lag:])[0, 1] > 0.95
+
+
+def test_seeded_and_reproducible():
+    st = np.array([[0.0, 0.0, 100.0], [50.0, 0.0, 200.0]])
+    a = GustField(st, WIND, 100.0, seed=5)
+    b = GustField(st, WIND, 100.0, seed=5)
+    c = GustField(st, WIND, 100.0, seed=6)
+    np.testing.assert_array_equal(a.samples, b.samples)
+    assert not np.allclose(a.samples, c.samples)
+    # Interpolation in time between samples is linear and periodic over the span.
+    t = 12.345
+    np.testing.assert_allclose(a.at(t), a.at(t + a.period), atol=1e-12)
