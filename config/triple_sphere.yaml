@@ -20,8 +20,11 @@
       azimuth_deg: 0.0
       max_zenith_deg: 60.0       # largest zenith angle the thesis analyses (Table 3.3); beyond it unvalidated
       # Not in the thesis: the setpoint moves between pointings along a great circle of the
-      # R sphere at this rate (1 deg/s = 8.7 m/s at R = 500 m, well inside the winch rate limit).
-      slew_rate_deg_s: 1.0
+      # R sphere with a trapezoidal speed profile: at most 0.2 deg/s = 1.75 m/s at R = 500 m,
+      # within the winches' 2 m/s (a tether's length changes at most as fast as the CP moves),
+      # reached in 4 s.
+      slew_rate_deg_s: 0.2
+      slew_acceleration_deg_s2: 0.05
 
     atmosphere:
       model: isa                 # ISO 2533 standard atmosphere (troposphere), density at each point's altitude
@@ -92,11 +95,17 @@
       time_step: 0.0
       stability_safety: 0.7
 
-    winch:                       # not given in the thesis
-      max_rate: 2.0              # [m/s] 2 m/s at ~25 kN is the 50 kW per winch of Nahon, Gilardi & Lambert (JGCD 2002)
-      max_acceleration: 2.0      # [m/s^2] reaches full speed in 1 s
-      min_length: 5.0            # [m] shortest lowermost segment (stiffness and time step grow as it shrinks)
-      max_length_change: 200.0   # [m] a command further than this from the initial length is rejected
+    winch:                       # not given in the thesis, which commands l_u1 directly (an ideal winch)
+      # Loose enough not to bind in the thesis' cases, so its results are reproduced; the logged
+      # power (tension x reel speed) shows what a real winch would need. With 2 m/s and 2 m/s^2
+      # the Eq. 4.6 gains of Section 4.2.9 go unstable at zenith 60 deg (measured, see README).
+      max_rate: 5.0              # [m/s]
+      max_acceleration: 50.0     # [m/s^2]
+      # Commands outside [min_length, max_length] (total unstretched length) are rejected. The
+      # longest tether of the workspace is ~1650 m (zenith 60 deg on the far side), the shortest
+      # ~800 m; the bounds leave room for transients and catch nonsense (a 1e6 m command).
+      min_length: 500.0
+      max_length: 2500.0
       command_timeout: 0.5       # [s] a controller silent this long makes its winch hold (brake)
 
     controller:                  # Eq. 4.6, gains of Section 4.2.9 for zenith 0 / azimuth 0

@@ -20,6 +20,7 @@ setpoint's progress along that path (feed-forward), the PID acting on the remain
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 import numpy as np
@@ -27,7 +28,7 @@ import numpy as np
 from lar_sim import messages as msgs
 from lar_sim.geometry import winch_positions
 
-from .pid import GainSchedule, make_controller
+from .pid import GainSchedule, SetpointTrack, make_controller
 
 OWN = {"tether": 1, "law": "", "mode": "timer"}
 
@@ -55,8 +56,10 @@ class WinchControllerNode:
                 self.gains = GainSchedule.from_scenario(self.scn.controller)
                 self.period = self.scn.controller.period
                 self.ctrl = None
-                self.setpoint = None
-                self.equilibrium = None  # (cp, length of this tether)
+                self.setpoint = None  # the desired CP at the measurement being answered
+                self.track = SetpointTrack()
+                self.equilibrium = None  # newest (cp, length of this tether)
+                self.previous = None  # the one before it, while re-pointing from it
                 self.last = None  # (stamp ns, top position)
                 self.answered = -1
                 self.last_cmd = None
@@ -86,6 +89,8 @@ class WinchControllerNode:
                 except ValueError:
                     self.get_logger().warn("equilibrium message without this tether or its CP")
                     return
+                if self.equilibrium is None or np.linalg.norm(cp - self.equilibrium[0]) > 1e-9:
+                    self.previous = self.equilibrium
                 self.equilibrium = (cp, L)
                 if self.ctrl is None and self.setpoint is not None:
                     self._make()
@@ -95,21 +100,42 @@ class WinchControllerNode:
                 cp = np.array([p.x, p.y, p.z])
                 if not np.all(np.isfinite(cp)):
                     return
-                self.setpoint = cp
+                st = msg.header.stamp
+                self.track.add(msgs.stamp_to_time({"sec": st.sec, "nanosec": st.nanosec}), cp)
+                self.setpoint = self.track.latest
                 if self.ctrl is None and self.equilibrium is not None:
                     self._make()
 
             def _make(self):
+                w = self.scn.winch
                 self.ctrl = make_controller(self.law, self.winches, self.index, self.equilibrium[1],
-                                            self.gains, self.period, self.setpoint)
+                                            self.gains, self.period, self.setpoint,
+                                            (w.min_length, w.max_length))
 
-            def _base_length(self):
-                """Feed-forward l_u10: the newest equilibrium's length, plus the change of the
-                straight winch-to-setpoint distance since that equilibrium's CP (exactly the
-                equilibrium's length when the setpoint is its CP)."""
-                cp, L = self.equilibrium
+            def _anchored(self, eq):
+                """An equilibrium's length plus the change of the straight winch-to-setpoint
+                distance since its CP (exactly its length when the setpoint is its CP)."""
+                cp, L = eq
                 w = self.winches[self.index]
                 return L + (float(np.linalg.norm(self.setpoint - w)) - float(np.linalg.norm(cp - w)))
+
+            def _base_length(self):
+                """Feed-forward l_u10 along a re-pointing: blend the lengths anchored at the
+                previous and at the newest equilibrium by the setpoint's progress between their
+                CPs (the chord change alone misses the stretch and sag change, metres here)."""
+                if self.previous is None:
+                    return self._anchored(self.equilibrium)
+                a, b = self.previous[0], self.equilibrium[0]
+
+                def angle(u, v):
+                    c = float(u @ v / (np.linalg.norm(u) * np.linalg.norm(v)))
+                    return math.acos(max(-1.0, min(1.0, c)))
+                total = angle(a, b)
+                s = 1.0 if total <= 0 else min(1.0, angle(a, self.setpoint) / total)
+                if s >= 1.0:
+                    self.previous = None
+                    return self._anchored(self.equilibrium)
+                return (1 - s) * self._anchored(self.previous) + s * self._anchored(self.equilibrium)
 
             def on_top(self, msg):
                 p = msg.point
@@ -122,6 +148,7 @@ class WinchControllerNode:
 
             def compute(self):
                 _, t, top = self.last
+                self.setpoint = self.track.at(t)
                 self.ctrl.initial_length = self._base_length()
                 return self.ctrl.update(t, top, self.setpoint)
 

@@ -10,8 +10,9 @@ As printed the correction has the sign of positive feedback: when the CP is too 
 + k_p (...) + k_i int (...), which reels in when L > L_d; test_control checks that the printed
 sign diverges and this one converges.
 
-The law runs at a fixed period (a discrete controller, as a winch-controller node would): the
-rates are backward differences, the integral is a rectangle sum. The gains are ramped from zero
+The law is discrete (as a winch-controller node is): the rates are backward differences over the
+time between measurements, the integral a rectangle sum; commands are clamped to the winch's
+range with the integral frozen meanwhile (anti-windup). The gains are ramped from zero
 over ``gain_ramp_time`` after ``start_delay`` (thesis Section 4.3.3). The command sent to the
 simulator is the tether's total unstretched length (l_u1 plus its other segments, unchanged).
 """
@@ -47,35 +48,57 @@ class GainSchedule:
 class WinchPID:
     """Eq. 4.6 for one winch. ``update(t, cp, cp_desired)`` returns the total length command."""
 
-    def __init__(self, winch_position, initial_length: float, gains: GainSchedule, period: float):
+    def __init__(self, winch_position, initial_length: float, gains: GainSchedule, period: float,
+                 limits: tuple[float, float] = (0.0, math.inf)):
         self.winch = np.asarray(winch_position, dtype=float)
+        self.limits = limits  # the winch's accepted total-length range: commands are clamped
         self.initial_length = float(initial_length)
         self.gains = gains
         self.period = float(period)
         self.integral = 0.0
         self._prev_error = None
+        self._prev_t = None
+        self._last_cmd = None
+
+    def distance(self, p) -> float:
+        """Winch-to-point distance (Eq. 4.5)."""
+        return math.sqrt(float(np.sum((np.asarray(p) - self.winch) ** 2)))
 
     def error(self, cp, cp_desired) -> float:
         """L_d - L (Eq. 4.5): positive when the CP is closer to the winch than desired."""
-        L_d = math.sqrt(float(np.sum((np.asarray(cp_desired) - self.winch) ** 2)))
-        L = math.sqrt(float(np.sum((np.asarray(cp) - self.winch) ** 2)))
-        return L_d - L
+        return self.distance(cp_desired) - self.distance(cp)
 
     def gains_at(self, t: float, cp) -> tuple[float, float, float]:
         f = self.gains.factor(t)
         return f * self.gains.kd, f * self.gains.kp, f * self.gains.ki
 
     def update(self, t: float, cp, cp_desired) -> float:
-        e = self.error(cp, cp_desired)
-        de = 0.0 if self._prev_error is None else (e - self._prev_error) / self.period
-        self._prev_error = e
-        if t >= self.gains.start_delay:
-            self.integral += e * self.period
+        """Command for the measurement taken at time t. The rate and the integral use the time
+        since the previous measurement (the period when called every period, as in lockstep);
+        the same measurement twice (a timer faster than the data) repeats the last command."""
+        if self._prev_t is not None and t <= self._prev_t and self._last_cmd is not None:
+            return self._last_cmd
+        dt = self.period if self._prev_t is None else t - self._prev_t
+        L = self.distance(cp)
+        e = self.distance(cp_desired) - L
+        # The rate term uses the measured distance only: -dL/dt. With the setpoint fixed this is
+        # Eq. 4.6's d(L_d - L)/dt exactly; while re-pointing, the feed-forward base length
+        # carries dL_d/dt, and a setpoint that arrives in steps does not kick the derivative.
+        de = 0.0 if self._prev_error is None else -(L - self._prev_error) / dt
+        self._prev_error, self._prev_t = L, t
         kd, kp, ki = self.gains_at(t, cp)
-        return self.initial_length + kd * de + kp * e + ki * self.integral
+        integral = self.integral + e * dt if t >= self.gains.start_delay else self.integral
+        cmd = self.initial_length + kd * de + kp * e + ki * integral
+        lo, hi = self.limits
+        if lo <= cmd <= hi:
+            self.integral = integral  # anti-windup: no integration while the command saturates
+        else:
+            cmd = min(max(cmd, lo), hi)
+        self._last_cmd = cmd
+        return cmd
 
 
-class ScheduledPID(WinchPID):
+class ScheduledPID(WinchPID):  # noqa: D101 - documented below
     """Per-winch gains scheduled on the tether's geometry, as the thesis' Section 6.2 proposes.
 
     A tether's axial stiffness is EA / L: a long tether is softer and needs a larger length
@@ -84,8 +107,9 @@ class ScheduledPID(WinchPID):
     every winch contributes a similar force correction per metre of error.
     """
 
-    def __init__(self, winch_position, initial_length, gains, period, reference_distance: float):
-        super().__init__(winch_position, initial_length, gains, period)
+    def __init__(self, winch_position, initial_length, gains, period, reference_distance: float,
+                 limits=(0.0, math.inf)):
+        super().__init__(winch_position, initial_length, gains, period, limits)
         self.reference_distance = float(reference_distance)
 
     def gains_at(self, t, cp):
@@ -95,10 +119,46 @@ class ScheduledPID(WinchPID):
 
 
 def make_controller(law: str, winch_positions, index: int, initial_length: float,
-                    gains: GainSchedule, period: float, cp_desired):
+                    gains: GainSchedule, period: float, cp_desired,
+                    limits: tuple[float, float] = (0.0, math.inf)):
     if law == "pid":
-        return WinchPID(winch_positions[index], initial_length, gains, period)
+        return WinchPID(winch_positions[index], initial_length, gains, period, limits)
     if law == "scheduled":
         ref = float(np.mean(np.linalg.norm(np.asarray(winch_positions) - cp_desired, axis=1)))
-        return ScheduledPID(winch_positions[index], initial_length, gains, period, ref)
+        return ScheduledPID(winch_positions[index], initial_length, gains, period, ref, limits)
     raise ValueError(f"unknown controller law {law!r}")
+
+
+class SetpointTrack:
+    """The desired CP at a measurement's time, from stamped setpoints that arrive at their own
+    pace: linear extrapolation from the last two (a re-pointing path is smooth), none once the
+    path has stopped or when the last one is older than ``horizon``. Without it, setpoints that
+    reach each controller one period sooner or later than the others jitter the desired
+    distances by (speed x period) and, through k_p, shake the winches."""
+
+    def __init__(self, horizon: float = 0.5):
+        self.horizon = horizon
+        self.last = None  # (t, point)
+        self.prev = None
+
+    def add(self, t: float, point) -> None:
+        point = np.asarray(point, dtype=float)
+        if self.last is not None and t <= self.last[0]:
+            if t == self.last[0]:
+                self.last = (t, point)
+            return
+        self.prev, self.last = self.last, (t, point)
+
+    @property
+    def latest(self):
+        return None if self.last is None else self.last[1]
+
+    def at(self, t: float) -> np.ndarray:
+        t1, p1 = self.last
+        if self.prev is None:
+            return p1
+        t0, p0 = self.prev
+        dt = t - t1
+        if dt <= 0 or dt > self.horizon or np.array_equal(p0, p1):
+            return p1
+        return p1 + (p1 - p0) * (dt / (t1 - t0))

@@ -92,8 +92,10 @@ def make_controllers(model: SystemModel, sim: Simulation):
     scn = model.scenario
     gains = GainSchedule.from_scenario(scn.controller)
     lengths = model.tether_lengths(sim.l0)
+    limits = (scn.winch.min_length, scn.winch.max_length)
     return [make_controller(scn.controller.law, model.winches, i, lengths[i], gains,
-                            scn.controller.period, sim.cp_desired) for i in range(model.n_tethers)]
+                            scn.controller.period, sim.cp_desired, limits)
+            for i in range(model.n_tethers)]
 
 
 def simulate(scn: Scenario, duration: float, control: bool = True, out=None, seed: int | None = None,

@@ -33,6 +33,7 @@ class Pointing:
     azimuth_deg: float
     max_zenith_deg: float  # edge of the workspace
     slew_rate_deg_s: float  # angular rate of the setpoint path between pointings [deg/s]
+    slew_acceleration_deg_s2: float  # its angular acceleration [deg/s^2]
 
 
 @dataclass(frozen=True)
@@ -125,8 +126,8 @@ class Integrator:
 class Winch:
     max_rate: float  # [m/s]
     max_acceleration: float  # [m/s^2]
-    min_length: float  # shortest lowermost segment the winch may leave [m]
-    max_length_change: float  # largest accepted |command - initial length| [m]
+    min_length: float  # shortest total tether length a command may ask for [m]
+    max_length: float  # longest total tether length the drum holds [m]
     command_timeout: float  # [s] a silent controller makes its winch hold
 
 
@@ -304,7 +305,9 @@ def _validate(obj, prefix):
         _positive(obj, prefix, "start_delay", "gain_ramp_time", allow_zero=True)
     elif isinstance(obj, Winch):
         _positive(obj, prefix, "max_rate", "max_acceleration", "min_length",
-                  "max_length_change", "command_timeout")
+                  "max_length", "command_timeout")
+        if obj.max_length <= obj.min_length:
+            raise ScenarioError(f"'{prefix}max_length' must exceed '{prefix}min_length'")
     elif isinstance(obj, Statics):
         _positive(obj, prefix, "force_tolerance", "relaxed_force_tolerance",
                   "position_tolerance", "max_iterations", "refine_force_tolerance")
@@ -318,7 +321,7 @@ def _validate(obj, prefix):
     elif isinstance(obj, Pointing):
         if not 0 < obj.max_zenith_deg < 90:
             raise ScenarioError(f"'{prefix}max_zenith_deg' must be in (0, 90)")
-        _positive(obj, prefix, "slew_rate_deg_s")
+        _positive(obj, prefix, "slew_rate_deg_s", "slew_acceleration_deg_s2")
     elif isinstance(obj, Scenario):
         _positive(obj, prefix, "duration", allow_zero=True)
 

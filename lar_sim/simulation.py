@@ -25,26 +25,21 @@ from .statics import Equilibrium
 
 
 class Winches:
-    """Each winch reels its tether's lowermost segment toward the commanded total length,
-    within rate and acceleration limits, braking time-optimally; rejects bad commands and
-    holds (brakes) when its controller has been silent longer than the timeout."""
+    """Each winch reels its tether toward the commanded total unstretched length, within rate
+    and acceleration limits, braking time-optimally; it rejects bad commands and holds (brakes)
+    when its controller has been silent longer than the timeout. Reeling changes the tether's
+    lowermost segment (l_u1 of Eq. 4.6); ``Simulation`` re-meshes a tether whose lowermost
+    segment has drifted far from the others' length."""
 
-    def __init__(self, cfg: WinchConfig, lower_length: np.ndarray, other_length: np.ndarray,
-                 period: float):
+    def __init__(self, cfg: WinchConfig, totals: np.ndarray, period: float):
         self.cfg = cfg
         self.period = period
-        self.length = lower_length.astype(float).copy()  # l_u1 of each tether [m]
-        self.other = other_length.astype(float).copy()  # the tether's other segments [m]
-        self.initial_total = self.length + self.other
-        self.target = self.length.copy()
-        self.rate = np.zeros_like(self.length)
-        self.last_command_time = np.full(self.length.shape, -math.inf)
-        self.holding = np.zeros(self.length.shape, bool)
+        self.total = totals.astype(float).copy()  # total unstretched length of each tether [m]
+        self.target = self.total.copy()
+        self.rate = np.zeros_like(self.total)
+        self.last_command_time = np.full(self.total.shape, -math.inf)
+        self.holding = np.zeros(self.total.shape, bool)
         self.rejected = 0
-
-    @property
-    def total(self) -> np.ndarray:
-        return self.length + self.other
 
     def check(self, i: int, total_length: float) -> str | None:
         """Why a command is rejected, or None."""
@@ -52,12 +47,9 @@ class Winches:
             return f"tether {i + 1}: non-finite length command {total_length!r}"
         if total_length <= 0:
             return f"tether {i + 1}: non-positive length command {total_length:.6g} m"
-        if abs(total_length - self.initial_total[i]) > self.cfg.max_length_change:
-            return (f"tether {i + 1}: length command {total_length:.6g} m is more than "
-                    f"{self.cfg.max_length_change:g} m from the initial {self.initial_total[i]:.6g} m")
-        if total_length - self.other[i] < self.cfg.min_length:
-            return (f"tether {i + 1}: length command {total_length:.6g} m leaves the lowermost "
-                    f"segment shorter than {self.cfg.min_length:g} m")
+        if not self.cfg.min_length <= total_length <= self.cfg.max_length:
+            return (f"tether {i + 1}: length command {total_length:.6g} m is outside the winch's "
+                    f"range [{self.cfg.min_length:g}, {self.cfg.max_length:g}] m")
         return None
 
     def command(self, i: int, total_length: float, t: float) -> str | None:
@@ -65,7 +57,7 @@ class Winches:
         if reason is not None:
             self.rejected += 1
             return reason
-        self.target[i] = total_length - self.other[i]
+        self.target[i] = total_length
         self.last_command_time[i] = t
         self.holding[i] = False
         return None
@@ -76,19 +68,18 @@ class Winches:
             silent = (t - self.last_command_time) > self.cfg.command_timeout
             newly = silent & ~self.holding
             self.holding |= silent
-            self.target = np.where(newly, self.length, self.target)
-        target = np.where(self.holding, self.length, self.target)
-        err = target - self.length
+            self.target = np.where(newly, self.total, self.target)
+        target = np.where(self.holding, self.total, self.target)
+        err = target - self.total
         a, T = self.cfg.max_acceleration, self.period
         v_des = np.sign(err) * np.minimum.reduce(
             [np.full(err.shape, self.cfg.max_rate), np.sqrt(2 * a * np.abs(err)), np.abs(err) / T])
         v = np.clip(v_des, self.rate - a * T, self.rate + a * T)
-        v = np.maximum(v, (self.cfg.min_length - self.length) / T)
         self.rate = v
         return v
 
     def finish_period(self):
-        self.length = self.length + self.rate * self.period
+        self.total = self.total + self.rate * self.period
 
 
 @dataclass
@@ -133,8 +124,8 @@ class Simulation:
         self.cp_desired = start.desired_cp if cp_desired is None else np.asarray(cp_desired)
         _, za, az = pointing_of(self.cp_desired)
         self.basis = focal_plane_basis(za, az)
-        self.winches = Winches(scn.winch, self.l0[self.lower],
-                               model.tether_lengths(self.l0) - self.l0[self.lower], self.period)
+        self.winches = Winches(scn.winch, model.tether_lengths(self.l0), self.period)
+        self.remeshes = 0
         self._rate = np.zeros(model.n_segments)
         self.h_max = self.limiting_eigenvalue = None
         dt = scn.integrator.time_step if time_step is None else time_step
@@ -172,7 +163,7 @@ class Simulation:
             t=self.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),
             aerostat_position=X[m.aerostat].copy(), aerostat_velocity=V[m.aerostat].copy(),
             top_positions=np.repeat(X[m.payload][None, :], m.n_tethers, axis=0),
-            lengths=m.tether_lengths(self.l0), reel_rates=self.winches.rate.copy(),
+            lengths=self.winches.total.copy(), reel_rates=self.winches.rate.copy(),
             winch_tensions=winch_t, top_tensions=f[m.tether_segments[:, -1]],
             leash_tension=float(f[m.leash_segments[0]]),
             wind_payload=wind[0], wind_aerostat=wind[1],
@@ -182,9 +173,40 @@ class Simulation:
             node_positions=m.extended(X))
 
     # -- time stepping -----------------------------------------------------------------------
+    def remesh(self) -> None:
+        """Re-mesh each tether whose lowermost segment is outside [0.5, 1.5] x the others' mean
+        (a long re-pointing reels hundreds of metres): the tether's unstretched length is split
+        equally again and its internal nodes are moved, with their velocities, to the new
+        material points, interpolated along the present shape by unstretched arc length from
+        the CP (the material near the CP does not move when the winch reels)."""
+        m = self.model
+        X, V = dynamics.split(m, self.y)
+        P, U = m.extended(X), np.concatenate((V, np.zeros((m.n_tethers, 3))))
+        changed = False
+        for i in range(m.n_tethers):
+            segs = m.tether_segments[i]
+            l0 = self.l0[segs]
+            mean_other = float(np.mean(l0[1:]))
+            if 0.5 * mean_other <= l0[0] <= 1.5 * mean_other:
+                continue
+            nodes = m.tether_nodes[i]
+            s_old = np.concatenate(([0.0], np.cumsum(l0[::-1])))[::-1]  # from the CP, per node
+            L = float(s_old[0])
+            n = m.n_tether_segments
+            s_new = (n - np.arange(n + 1)) * L / n
+            for c in range(3):
+                P[nodes[1:-1], c] = np.interp(s_new[1:-1], s_old[::-1], P[nodes, c][::-1])
+                U[nodes[1:-1], c] = np.interp(s_new[1:-1], s_old[::-1], U[nodes, c][::-1])
+            self.l0[segs] = L / n
+            changed = True
+            self.remeshes += 1
+        if changed:
+            self.y = dynamics.pack(P[:m.n_free], U[:m.n_free])
+
     def advance(self, expect_commands: bool = False) -> None:
         """Integrate one control period with the winch rates planned now."""
         m = self.model
+        self.remesh()
         v = self.winches.plan(self.t, expect_commands)
         self._rate = np.zeros(m.n_segments)
         self._rate[self.lower] = v

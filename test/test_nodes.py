@@ -82,3 +82,220 @@ def test_lockstep_bringup_equals_headless(procs, tmp_path):
     assert max(abs(x - y) for x, y in zip(first.position, last.position)) > 0.01
     meta = mcap_log.read_metadata(log)["lar_sim"]
     assert meta["seed"] == "1" and "ros__parameters" in meta["scenario_yaml"]
+
+
+def _pose(probe, x, y, z):
+    from geometry_msgs.msg import PoseStamped
+    m = PoseStamped()
+    m.header.frame_id = "world"
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), float(y), float(z)
+    m.pose.orientation.w = 1.0
+    return m
+
+
+def _clock_watcher(probe):
+    from rosgraph_msgs.msg import Clock
+    state = {"t": -1.0}
+    sub = probe.create_subscription(Clock, "/clock", lambda m: state.__setitem__(
+        "t", m.clock.sec + m.clock.nanosec * 1e-9), 10)
+    return state, sub
+
+
+def test_statics_service_and_pointing_request(procs, probe, tmp_path):
+    """GetPlan answers with the equilibrium shape (2 + 3 x 11 + 3 = 38 poses, each named) and
+    publishes it on /lar/statics/equilibrium; a pointing request (zenith 0 -> 30 deg) starts a
+    smooth setpoint path from the present setpoint toward the new CP."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.srv import GetPlan
+    from sensor_msgs.msg import JointState
+    from lar_sim.geometry import desired_cp
+    from lar_sim.nodes.common import LATCHED_QOS
+    cfg = scenario_file(tmp_path)
+    procs.node("lar_sim.nodes.statics_server", cfg, log=tmp_path / "ss.log")
+    eqs, sps = [], []
+    s1 = probe.create_subscription(JointState, "/lar/statics/equilibrium", eqs.append, LATCHED_QOS)
+    s2 = probe.create_subscription(PoseStamped, "/lar/cp_setpoint", sps.append, LATCHED_QOS)
+    target = desired_cp(500.0, 30.0, 0.0)
+    cli = probe.create_client(GetPlan, "/lar/statics/compute")
+    assert cli.wait_for_service(timeout_sec=60)
+    req = GetPlan.Request()
+    req.goal = _pose(probe, *target)
+    fut = cli.call_async(req)
+    rclpy.spin_until_future_complete(probe, fut, timeout_sec=60)
+    plan = fut.result().plan.poses
+    assert len(plan) == 2 + 3 * 11 + 3
+    names = [ps.header.frame_id for ps in plan]
+    assert names[:2] == ["payload", "aerostat"] and "tether_2/node_10" in names
+    assert names[-1] == "leash/node_2"
+    np.testing.assert_allclose([plan[0].pose.position.x, plan[0].pose.position.z],
+                               [target[0], target[2]], atol=1e-9)
+    assert plan[1].pose.position.z > plan[0].pose.position.z + 90  # the aerostat above on its leash
+    spin = lambda s: rclpy.spin_once(probe, timeout_sec=s)  # noqa: E731
+    assert wait_for(lambda: any(abs(m.position[3] - target[0]) < 1e-9 for m in eqs), 10, spin=spin)
+    eq30 = next(m for m in eqs if abs(m.position[3] - target[0]) < 1e-9)
+    assert list(eq30.name) == ["tether_1", "tether_2", "tether_3", "cp_x", "cp_y", "cp_z"]
+    assert eq30.position[0] < 1100 < 1300 < eq30.position[1]  # tether 1 shorter, 2 longer
+    pub = probe.create_publisher(PoseStamped, "/lar/pointing_request", 10)
+    assert wait_for(lambda: pub.get_subscription_count() > 0, 10, spin=spin)
+    n0 = len(sps)
+    pub.publish(_pose(probe, *target))
+    # The path's first point is the present setpoint: it starts where the setpoint was and
+    # never jumps to the target.
+    assert wait_for(lambda: len(sps) > n0, 30, spin=spin)
+    first = sps[n0].pose.position
+    assert abs(first.x) < 1e-6 and first.z == pytest.approx(500.0, abs=1e-6)
+    probe.destroy_subscription(s1)
+    probe.destroy_subscription(s2)
+
+
+def test_second_controller_swaps_in(procs, tmp_path):
+    """The gain-scheduled controller replaces Eq. 4.6's with no change to the simulator; the
+    lockstep result equals the headless run of the same law."""
+    scn_path = scenario_file(tmp_path, **TURBULENT, **{
+        "      law: pid": "      law: scheduled",
+        "      start_delay: 20.0": "      start_delay: 5.0",
+        "      gain_ramp_time: 100.0": "      gain_ramp_time: 10.0"})
+    log = tmp_path / "sched.mcap"
+    p = bringup(procs, scn_path, 40, log, log=tmp_path / "bringup.log")
+    assert p.wait(900) == 0, (tmp_path / "bringup.log").read_text()[-3000:]
+    head = tmp_path / "headless.mcap"
+    scn = scenario_mod.load(scn_path)
+    assert scn.controller.law == "scheduled"
+    res = simulate(scn, 40.0, control=True, out=head, progress=False)
+    a, b = series(head, "/lar/cp_error"), series(log, "/lar/cp_error")
+    assert set(a) == set(b)
+    assert max(abs(a[k].vector.z - b[k].vector.z) + abs(a[k].vector.x - b[k].vector.x) for k in a) <= 1e-9
+    opened = simulate(scn, 40.0, control=False, progress=False)
+    assert res["max_error_out_of_focal_plane"] < opened["max_error_out_of_focal_plane"]
+
+
+def test_replay_at_4x_republishes_every_message(procs, tmp_path):
+    """A 10 s log replayed at 4x into a second recorder: per topic, the same count and the same
+    bytes; it takes about 10 / 4 s."""
+    log = tmp_path / "a.mcap"
+    p = bringup(procs, "triple_sphere", 10, log, clock="fast", log=tmp_path / "bringup.log")
+    assert p.wait(600) == 0, (tmp_path / "bringup.log").read_text()[-3000:]
+    copy = tmp_path / "b.mcap"
+    rec = procs.node("lar_sim.nodes.recorder", None, f"output:={copy}", log=tmp_path / "rec.log")
+    time.sleep(2.0)
+    t0 = time.monotonic()
+    rp = procs.start([sys.executable, "-m", "lar_sim.nodes.replay", str(log), "--rate", "4"],
+                     tmp_path / "replay.log")
+    assert rp.wait(300) == 0, (tmp_path / "replay.log").read_text()
+    wall = time.monotonic() - t0
+    time.sleep(1.0)
+    assert procs.stop(rec) == 0
+
+    def by_topic(path):
+        d = collections.defaultdict(list)
+        f, reader = mcap_log.open_reader(path)
+        with f:
+            for _, ch, m in reader.iter_messages(log_time_order=True):
+                d[ch.topic].append(bytes(m.data))
+        return d
+    A, B = by_topic(log), by_topic(copy)
+    for topic, msgs_a in A.items():
+        if topic == "/rosout":
+            continue
+        assert len(B.get(topic, [])) == len(msgs_a), topic
+        assert sorted(B[topic]) == sorted(msgs_a), topic
+    assert wall < 10.0 / 4 + 6.0  # 1 s publisher set-up, 0.5 s drain, start-up of Python
+
+
+def _diagnostics_watcher(probe):
+    from diagnostic_msgs.msg import DiagnosticArray
+    seen = []
+    sub = probe.create_subscription(DiagnosticArray, "/diagnostics", lambda m: seen.extend(
+        (s.level, s.name, s.message, {v.key: v.value for v in s.values}) for s in m.status), 100)
+    return seen, sub
+
+
+def test_faults_and_bad_input(procs, probe, tmp_path):
+    """A killed controller -> its winch holds, a diagnostic says so, the simulation goes on; NaN,
+    negative and huge length commands are rejected (never applied); an out-of-workspace pointing
+    is rejected with its reason and the setpoint stays; a SIGKILLed recorder leaves a
+    recoverable file, a SIGINTed one a finalized file."""
+    from std_msgs.msg import Float64
+    from sensor_msgs.msg import JointState
+    from geometry_msgs.msg import PoseStamped
+    cfg = scenario_file(tmp_path)
+    killed = tmp_path / "killed.mcap"
+    clean = tmp_path / "clean.mcap"
+    rec_kill = procs.node("lar_sim.nodes.recorder", cfg, f"output:={killed}", log=tmp_path / "r1.log")
+    rec_int = procs.node("lar_sim.nodes.recorder", cfg, f"output:={clean}", log=tmp_path / "r2.log")
+    procs.node("lar_sim.nodes.statics_server", cfg, "use_sim_time:=true", log=tmp_path / "ss.log")
+    ctrl = [procs.node("lar_control.node", cfg, f"tether:={i}", "mode:=timer", "use_sim_time:=true",
+                       log=tmp_path / f"c{i}.log") for i in (1, 2, 3)]
+    sim = procs.node("lar_sim.nodes.simulator", cfg, "clock:=realtime", log=tmp_path / "sim.log")
+    seen, dsub = _diagnostics_watcher(probe)
+    state = {}
+    wsub = probe.create_subscription(JointState, "/lar/winches/state",
+                                     lambda m: state.update(t=m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                                                            pos=list(m.position)), 100)
+    spin = lambda s: rclpy.spin_once(probe, timeout_sec=s)  # noqa: E731
+    assert wait_for(lambda: state.get("t", 0) > 3.0, 90, spin=spin), (tmp_path / "sim.log").read_text()
+    procs.stop(ctrl[1], signal.SIGKILL)  # tether 2's controller dies
+    assert wait_for(lambda: any("winch_2" in s[1] and "holding" in s[2] for s in seen), 30, spin=spin)
+    held = state["pos"][1]
+    t_held = state["t"]
+    # Bad commands on tether 3's topic (its controller keeps commanding sane values).
+    pub = probe.create_publisher(Float64, "/lar/tether_3/length_cmd", 10)
+    assert wait_for(lambda: pub.get_subscription_count() > 0, 10, spin=spin)
+    for bad in (float("nan"), -5.0, 1e6):
+        m = Float64()
+        m.data = bad
+        pub.publish(m)
+        spin_for(probe, 0.3)
+    assert wait_for(lambda: sum("rejected" in s[2] for s in seen) >= 1, 10, spin=spin)
+    rejected = " ".join(s[2] for s in seen if "rejected" in s[2])
+    assert "non-finite" in rejected or "non-positive" in rejected or "more than" in rejected
+    # Out of the workspace: zenith 80 deg.
+    sp_pub = probe.create_publisher(PoseStamped, "/lar/pointing_request", 10)
+    assert wait_for(lambda: sp_pub.get_subscription_count() > 0, 10, spin=spin)
+    bad = _pose(probe, 500 * math.sin(math.radians(80)), 0.0, 500 * math.cos(math.radians(80)))
+    sp_pub.publish(bad)
+    assert wait_for(lambda: any("pointing rejected" in s[2] and "outside the workspace" in s[2]
+                                for s in seen), 20, spin=spin)
+    spin_for(probe, 2.0)
+    assert sim.poll() is None  # the simulation goes on
+    assert state["t"] > t_held + 1.0 and state["pos"][1] == pytest.approx(held, abs=1e-3)
+    assert all(x > 0 and math.isfinite(x) and x < 3000 for x in state["pos"])
+    # Recorder killed hard: recoverable; recorder interrupted: finalized.
+    procs.stop(rec_kill, signal.SIGKILL)
+    assert procs.stop(rec_int, signal.SIGINT) == 0
+    with pytest.raises(mcap_log.LogError, match="recover"):
+        list(mcap_log.read_messages(killed))
+    fixed = tmp_path / "fixed.mcap"
+    n = mcap_log.recover(killed, fixed)
+    assert n > 100 and sum(1 for _ in mcap_log.read_messages(fixed)) == n
+    topics = {t for t, _, _, _ in mcap_log.read_messages(clean)}
+    assert {"/lar/cp_error", "/diagnostics", "/clock", "/lar/cp_setpoint"} <= topics
+    setpoints = series(clean, "/lar/cp_setpoint")
+    assert all(abs(m.pose.position.z - 500.0) < 1e-9 for m in setpoints.values())  # unchanged
+    probe.destroy_subscription(dsub)
+    probe.destroy_subscription(wsub)
+
+
+def test_realtime_keeps_pace(procs, probe, tmp_path):
+    """Real-time mode: state at the 50 Hz publish rate and /clock at wall-clock pace, with the
+    real-time factor reported on /diagnostics near 1."""
+    from geometry_msgs.msg import PoseStamped
+    sim = procs.node("lar_sim.nodes.simulator", scenario_file(tmp_path), "clock:=realtime",
+                     "controllers:=false", log=tmp_path / "sim.log")
+    stamps = []
+    sub = probe.create_subscription(PoseStamped, "/lar/payload/pose", lambda m: stamps.append(
+        (time.monotonic(), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)), 1000)
+    seen, dsub = _diagnostics_watcher(probe)
+    assert wait_for(lambda: len(stamps) > 10, 60, spin=lambda s: rclpy.spin_once(probe, timeout_sec=s))
+    stamps.clear()
+    spin_for(probe, 8.0)
+    wall = stamps[-1][0] - stamps[0][0]
+    simt = stamps[-1][1] - stamps[0][1]
+    rate = (len(stamps) - 1) / wall
+    assert rate >= 47.5  # 50 Hz within 5 %
+    assert simt / wall == pytest.approx(1.0, rel=0.05)
+    rtf = [float(s[3]["real_time_factor"]) for s in seen if s[1] == "lar_sim/simulator"]
+    assert rtf and rtf[-1] == pytest.approx(1.0, rel=0.1)
+    probe.destroy_subscription(sub)
+    probe.destroy_subscription(dsub)
+    assert sim.poll() is None

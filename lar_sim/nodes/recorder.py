@@ -5,7 +5,7 @@
 Subscribes raw (CDR bytes as published) to each topic as it appears, with a durability that
 matches its publishers (so latched topics are caught), and writes one channel per topic with
 the publisher's QoS as ``offered_qos_profiles``. log_time is the receive time on the /clock when
-there is one, else the wall clock; publish_time is the header stamp when the message has one.
+there is one (1 ns before the first /clock of a sim-time run), else the wall clock; publish_time is the header stamp when the message has one.
 The scenario (when given as parameters) and seed go into ``lar_sim`` metadata. SIGINT/SIGTERM
 finalize the file; after a SIGKILL, ``lar-sim recover`` rebuilds it from its complete chunks.
 """
@@ -80,7 +80,12 @@ class RecorderNode(Node):
             sec = int.from_bytes(data[4:8], "little", signed=True)
             nsec = int.from_bytes(data[8:12], "little")
             self.clock_ns = sec * 1_000_000_000 + nsec
-        t = self.clock_ns if self.clock_ns is not None else time.time_ns()
+        if self.clock_ns is not None:
+            t = self.clock_ns
+        elif self.count_publishers("/clock") > 0:
+            t = 1  # a sim-time run before its first /clock: the start of the log
+        else:
+            t = time.time_ns()
         pub = t
         if topic != "/clock" and len(data) >= 12 and topic.startswith("/lar") and self._stamped(topic):
             pub = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000

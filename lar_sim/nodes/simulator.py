@@ -64,6 +64,8 @@ class SimulatorNode(Node):
             lambda m, i=i: self.on_command(i, m.data), STATE_QOS) for i in range(n)]
         self.create_subscription(message_class(msgs.CP_SETPOINT[1]), msgs.CP_SETPOINT[0],
                                  self.on_setpoint, LATCHED_QOS)
+        from lar_control.pid import SetpointTrack
+        self.track = SetpointTrack()
         self.emitter = StateEmitter(self.model, self.sim.period, self.publish)
         self.reasons: list[str] = []
         self.k = 0
@@ -93,9 +95,18 @@ class SimulatorNode(Node):
         cp = np.array([p.x, p.y, p.z])
         if not np.all(np.isfinite(cp)):
             return
-        self.sim.cp_desired = cp
-        _, za, az = pointing_of(cp)
-        self.sim.basis = focal_plane_basis(za, az)
+        st = msg.header.stamp
+        self.track.add(msgs.stamp_to_time({"sec": st.sec, "nanosec": st.nanosec}), cp)
+
+    def update_setpoint(self):
+        """The desired CP at the coming measurement (as the controllers see it)."""
+        if self.track.last is None:
+            return
+        cp = self.track.at(msgs.stamp_to_time(msgs.stamp(self.sim.t)))
+        if not np.array_equal(cp, self.sim.cp_desired):
+            self.sim.cp_desired = cp
+            _, za, az = pointing_of(cp)
+            self.sim.basis = focal_plane_basis(za, az)
 
     def on_command(self, i: int, value: float):
         reason = self.sim.winches.command(i, float(value), self.sim.t)
@@ -110,6 +121,7 @@ class SimulatorNode(Node):
 
     # -- stepping ----------------------------------------------------------------------------
     def emit_state(self):
+        self.update_setpoint()
         meas = self.sim.measure()
         status = None
         if self.k % self.emitter.diag_every == 0:

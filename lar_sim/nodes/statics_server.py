@@ -13,7 +13,8 @@
   cp_z with position = the CP the equilibrium was solved for.
 - topic ``/lar/pointing_request`` (PoseStamped): solve, publish the equilibrium, then move
   ``/lar/cp_setpoint`` (transient-local) from the current setpoint to the new CP along a great
-  circle at ``pointing.slew_rate_deg_s`` (sim time). A request outside the workspace, off the
+  circle with a trapezoidal rate profile (``pointing.slew_rate_deg_s``,
+  ``pointing.slew_acceleration_deg_s2``, sim time). A request outside the workspace, off the
   focal sphere or non-finite is rejected with its reason on the log and /diagnostics; the
   previous setpoint stays.
 """
@@ -36,7 +37,7 @@ from ..geometry import check_pointing, pointing_of
 from ..model import build
 from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node
 
-OWN = {"setpoint_rate": 10.0}
+OWN = {"setpoint_rate": 100.0}  # [Hz, sim time] the controllers' rate: a smooth path
 
 
 def plan_poses(t: float, model, eq) -> list[dict]:
@@ -63,6 +64,30 @@ def slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
     return (ra + (rb - ra) * s) * u
 
 
+def trapezoid_duration(angle: float, rate: float, accel: float) -> float:
+    """Time to slew ``angle`` with a trapezoidal (or triangular) rate profile."""
+    t_ramp = rate / accel
+    if angle <= rate * t_ramp:  # triangular: never reaches the full rate
+        return 2.0 * math.sqrt(angle / accel)
+    return angle / rate + t_ramp
+
+
+def trapezoid_angle(t: float, angle: float, rate: float, accel: float) -> float:
+    """Angle covered after t seconds of a rest-to-rest trapezoidal slew (clamped to [0, angle])."""
+    if t <= 0:
+        return 0.0
+    T = trapezoid_duration(angle, rate, accel)
+    if t >= T:
+        return angle
+    peak = min(rate, math.sqrt(angle * accel))
+    t_ramp = peak / accel
+    if t < t_ramp:
+        return 0.5 * accel * t * t
+    if t > T - t_ramp:
+        return angle - 0.5 * accel * (T - t) ** 2
+    return 0.5 * peak * t_ramp + peak * (t - t_ramp)
+
+
 class StaticsServerNode(Node):
     def __init__(self):
         super().__init__("statics_server", automatically_declare_parameters_from_overrides=True)
@@ -82,7 +107,8 @@ class StaticsServerNode(Node):
         self.setpoint = eq.desired_cp.copy()
         self.publish_equilibrium(eq)
         self.publish_setpoint(self.setpoint)
-        self.path = None  # (start, end, t_start, duration)
+        self.path = None  # (start, end, t_start, angle [deg])
+        self.slew = (self.scn.pointing.slew_rate_deg_s, self.scn.pointing.slew_acceleration_deg_s2)
         self.create_timer(1.0 / float(own["setpoint_rate"]), self.on_timer)
         self.get_logger().info(f"initial pointing solved: residual {eq.residual_force:.2e} N")
 
@@ -135,6 +161,10 @@ class StaticsServerNode(Node):
         return response
 
     def on_pointing(self, msg):
+        p = msg.pose.position
+        goal = self.path[1] if self.path is not None else self.setpoint
+        if np.all(np.isfinite([p.x, p.y, p.z])) and np.linalg.norm(np.array([p.x, p.y, p.z]) - goal) < 1e-3:
+            return  # already going there (a repeated request)
         try:
             _, eq = self.solve(msg.pose.position)
         except LarSimError as exc:
@@ -144,16 +174,22 @@ class StaticsServerNode(Node):
         start, end = self.setpoint.copy(), eq.desired_cp.copy()
         ang = math.degrees(math.acos(max(-1.0, min(1.0, float(
             start @ end / (np.linalg.norm(start) * np.linalg.norm(end)))))))
-        self.path = (start, end, self.now_s(), ang / self.scn.pointing.slew_rate_deg_s)
-        self.get_logger().info(f"re-pointing by {ang:.2f} deg over {self.path[3]:.1f} s")
+        # The path starts at the first setpoint it publishes: after a solve the node's clock is
+        # stale (the /clock messages that came meanwhile are still queued).
+        self.path = (start, end, None, ang)
+        self.get_logger().info(f"re-pointing by {ang:.2f} deg over "
+                               f"{trapezoid_duration(ang, *self.slew):.1f} s")
 
     def on_timer(self):
         if self.path is None:
             return
-        start, end, t0, dur = self.path
-        s = 1.0 if dur <= 0 else min(1.0, max(0.0, (self.now_s() - t0) / dur))
-        # Smooth start and stop: cosine easing of the path parameter.
-        self.setpoint = slerp(start, end, 0.5 - 0.5 * math.cos(math.pi * s))
+        start, end, t0, ang = self.path
+        if t0 is None:
+            t0 = self.now_s()
+            self.path = (start, end, t0, ang)
+        done = trapezoid_angle(self.now_s() - t0, ang, *self.slew)
+        s = 1.0 if ang <= 0 else done / ang
+        self.setpoint = slerp(start, end, s)
         self.publish_setpoint(self.setpoint)
         if s >= 1.0:
             self.setpoint = end
