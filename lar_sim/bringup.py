@@ -33,7 +33,7 @@ def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, 
     procs = []
     if out is not None:
         procs.append(("recorder", node_command("lar_sim.nodes.recorder", scenario_path,
-                                               f"output:={out}")))
+                                               f"output:={out}", "time_source:=sim")))
     procs.append(("statics_server", node_command("lar_sim.nodes.statics_server", scenario_path,
                                                  "use_sim_time:=true")))
     mode = "reactive" if clock == "lockstep" else "timer"

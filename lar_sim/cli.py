@@ -97,6 +97,19 @@ def cmd_bringup(args) -> int:
                    real_time_factor=args.real_time_factor)
 
 
+def cmd_bench_realtime(args) -> int:
+    from .bench_realtime import bench_realtime
+
+    res = bench_realtime(args.scenario, args.minutes)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(f"real-time run of {args.minutes:g} min: {res['deadline_misses']} deadline misses in "
+              f"{res['periods']} control periods, real-time factor {res['real_time_factor']:.3f}, "
+              f"state published at {res['publish_rate_hz']:.1f} Hz")
+    return 0
+
+
 def cmd_recover(args) -> int:
     from .mcap_log import recover
 
@@ -138,6 +151,12 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--law", default="", help="controller law (pid, scheduled); default: scenario")
     s.add_argument("--real-time-factor", type=float, default=1.0)
     s.set_defaults(func=cmd_bringup)
+
+    s = sub.add_parser("bench-realtime", help="deadline misses of the real-time node graph")
+    s.add_argument("scenario", nargs="?", default="triple_sphere")
+    s.add_argument("--minutes", type=float, default=10.0)
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_bench_realtime)
 
     s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")
     s.add_argument("log")

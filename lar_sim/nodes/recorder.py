@@ -26,7 +26,8 @@ from ..mcap_log import LogWriter
 from ..run import metadata
 from .common import install_signal_handlers, scenario_from_node, steady_clock
 
-OWN = {"output": "run.mcap", "prefixes": ["/lar", "/clock", "/diagnostics", "/rosout"]}
+OWN = {"output": "run.mcap", "prefixes": ["/lar", "/clock", "/diagnostics", "/rosout"],
+       "time_source": "auto"}  # sim: /clock (1 ns before the first); wall; auto: sim once a /clock is seen
 
 
 class RecorderNode(Node):
@@ -42,6 +43,9 @@ class RecorderNode(Node):
                     self.declare_parameter(k, v)
                 own[k] = self.get_parameter(k).value
         self.prefixes = tuple(own["prefixes"])
+        self.time_source = own["time_source"]
+        if self.time_source not in ("auto", "sim", "wall"):
+            raise LarSimError(f"time_source must be auto, sim or wall, got {self.time_source!r}")
         self.writer = LogWriter(own["output"])
         if scn is not None:
             self.writer.add_metadata("lar_sim", metadata(scn, scn.seed, recorder=True))
@@ -80,9 +84,11 @@ class RecorderNode(Node):
             sec = int.from_bytes(data[4:8], "little", signed=True)
             nsec = int.from_bytes(data[8:12], "little")
             self.clock_ns = sec * 1_000_000_000 + nsec
-        if self.clock_ns is not None:
+        if self.time_source == "wall":
+            t = time.time_ns()
+        elif self.clock_ns is not None:
             t = self.clock_ns
-        elif self.count_publishers("/clock") > 0:
+        elif self.time_source == "sim" or self.count_publishers("/clock") > 0:
             t = 1  # a sim-time run before its first /clock: the start of the log
         else:
             t = time.time_ns()

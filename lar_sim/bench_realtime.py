@@ -1,0 +1,68 @@
+"""``lar-sim bench-realtime``: deadline misses of the real-time simulator over a long run.
+
+Starts the bring-up graph with the real-time clock (simulator, controllers on their own timers,
+statics server; no recorder), listens to /diagnostics for the simulator's real-time factor and
+deadline-miss count, and to /lar/payload/pose for the publish rate, then stops every process.
+A benchmark, not a test: the machine is shared, so the figures are what this run saw.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from . import scenario as scenario_mod
+from .bringup import plan, stop_all
+
+
+def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0) -> dict:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+
+    path = scenario_mod.resolve_path(scenario).resolve()
+    scn = scenario_mod.load(path)
+    duration = minutes * 60.0
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parent.parent) + os.pathsep + env.get("PYTHONPATH", "")
+    children = []
+    for name, cmd in plan(path, scn.n_tethers, "realtime", duration + 30.0, None):
+        children.append((name, subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
+                                                stderr=subprocess.DEVNULL)))
+    rclpy.init()
+    node = rclpy.create_node("lar_bench_realtime")
+    last = {}
+    poses = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: last.update(
+        {v.key: v.value for s in m.status if s.name == "lar_sim/simulator" for v in s.values}), 10)
+    node.create_subscription(PoseStamped, "/lar/payload/pose", lambda m: poses.append(time.monotonic()), 100)
+    try:
+        t_end = time.monotonic() + 60.0
+        while "sim_time" not in last and time.monotonic() < t_end:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        start = dict(last)
+        poses.clear()
+        t0 = time.monotonic()
+        next_print = t0
+        while time.monotonic() - t0 < duration:
+            rclpy.spin_once(node, timeout_sec=0.1)
+            if time.monotonic() >= next_print:
+                next_print += 30.0
+                sys.stderr.write(f"\rbench-realtime {time.monotonic() - t0:6.0f}/{duration:.0f} s wall, "
+                                 f"misses {last.get('deadline_misses', '?')}, rtf {last.get('real_time_factor', '?')}")
+                sys.stderr.flush()
+        sys.stderr.write("\n")
+        wall = time.monotonic() - t0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        stop_all(children)
+    misses = int(last.get("deadline_misses", 0)) - int(start.get("deadline_misses", 0) or 0)
+    sim_t = float(last.get("sim_time", 0.0)) - float(start.get("sim_time", 0.0) or 0.0)
+    return {"wall_seconds": wall, "sim_seconds": sim_t, "deadline_misses": misses,
+            "periods": int(round(sim_t / scn.controller.period)),
+            "real_time_factor": sim_t / wall if wall > 0 else 0.0,
+            "publish_rate_hz": (len(poses) - 1) / wall if len(poses) > 1 else 0.0}
