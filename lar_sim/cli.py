@@ -110,6 +110,21 @@ def cmd_bench_realtime(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .report import write_report
+
+    s = write_report(args.log, args.out)
+    print(f"report of {args.log} in {args.out}: max CP error {s['max_error_in_focal_plane']:.4f} m in "
+          f"the focal plane, {s['max_error_out_of_focal_plane']:.4f} m out of it")
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .validate import main_validate
+
+    return main_validate(args.quick, args.seeds, args.duration)
+
+
 def cmd_recover(args) -> int:
     from .mcap_log import recover
 
@@ -157,6 +172,17 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--minutes", type=float, default=10.0)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench_realtime)
+
+    s = sub.add_parser("report", help="thesis-style PNG figures and a summary of a log")
+    s.add_argument("log")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(func=cmd_report)
+
+    s = sub.add_parser("validate", help="the thesis reproductions, thesis vs ours")
+    s.add_argument("--quick", action="store_true", help="a short subset (what the tests run)")
+    s.add_argument("--seeds", type=int, default=10)
+    s.add_argument("--duration", type=float, default=300.0)
+    s.set_defaults(func=cmd_validate)
 
     s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")
     s.add_argument("log")

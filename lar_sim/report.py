@@ -1,0 +1,202 @@
+"""``lar-sim report run.mcap --out DIR``: the thesis-style figures and a summary of a run.
+
+Figures (PNG): CP error in and out of the focal plane vs time (as the thesis' Figs. 3.10, 4.9,
+4.11), winch tensions vs time (Figs. 4.10, 4.12), aerostat motion, winch power, and the payload
+response spectrum against the gust spectrum at the payload (the low-pass finding of Nahon 1999).
+Summary (Markdown and JSON): the columns of Table 4.4 (maximum CP error in and out of the focal
+plane), over the whole run and after the controller's start delay and gain ramp, with tensions,
+power and the spectral ratio.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LogError
+from .mcap_log import read_messages, read_metadata
+
+TOPICS = ["/lar/cp_error", "/lar/winches/state", "/lar/aerostat/pose", "/lar/winches/power",
+          "/lar/wind/payload", "/lar/payload/pose"]
+
+
+def load_run(path) -> dict:
+    """Time series of a log (numpy arrays keyed by name), and its metadata."""
+    rows = {k: [] for k in TOPICS}
+    for topic, _, t_ns, m in read_messages(path, topics=TOPICS):
+        t = t_ns * 1e-9
+        if topic == "/lar/cp_error":
+            rows[topic].append((t, m.vector.x, m.vector.y, m.vector.z))
+        elif topic == "/lar/winches/state":
+            rows[topic].append((t, *m.position, *m.velocity, *m.effort))
+        elif topic in ("/lar/aerostat/pose", "/lar/payload/pose"):
+            p = m.pose.position
+            rows[topic].append((t, p.x, p.y, p.z))
+        elif topic == "/lar/winches/power":
+            rows[topic].append((t, *m.data))
+        else:
+            rows[topic].append((t, m.vector.x, m.vector.y, m.vector.z))
+    if not rows["/lar/cp_error"]:
+        raise LogError(f"'{path}' holds no /lar/cp_error messages: not a lar_sim run")
+    data = {k.split("/", 2)[-1].replace("/", "_"): np.array(v) for k, v in rows.items() if v}
+    meta = read_metadata(path).get("lar_sim", {})
+    return {"data": data, "meta": meta}
+
+
+def _control_start(meta: dict) -> float:
+    try:
+        scn = json.loads(meta["scenario"])
+        return float(scn["controller"]["start_delay"]) + float(scn["controller"]["gain_ramp_time"])
+    except (KeyError, ValueError, TypeError):
+        return 0.0
+
+
+def spectra(t, x, u, nperseg_s: float = 100.0):
+    """Welch PSDs of a response x and of the gust u on the same time base, and |H| = sqrt(Sxx/Suu)."""
+    from scipy.signal import welch
+
+    dt = float(np.median(np.diff(t)))
+    fs = 1.0 / dt
+    n = min(len(x), int(nperseg_s * fs))  # short runs: one segment, the whole record
+    f, Sx = welch(x - np.mean(x), fs=fs, nperseg=n)
+    _, Su = welch(u - np.mean(u), fs=fs, nperseg=n)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        H = np.sqrt(Sx / Su)
+    return f, Sx, Su, H
+
+
+def summarize_run(run: dict) -> dict:
+    d, meta = run["data"], run["meta"]
+    e = d["cp_error"]
+    t = e[:, 0]
+    inplane = np.hypot(e[:, 1], e[:, 2])
+    out = np.abs(e[:, 3])
+    t_ctrl = _control_start(meta) if meta.get("control", "True") == "True" else 0.0
+    after = t >= t_ctrl
+    ws = d["winches_state"]
+    n = (ws.shape[1] - 1) // 3
+    tens = ws[:, 1 + 2 * n:]
+    res = {
+        "duration": float(t[-1] - t[0]),
+        "control": meta.get("control"), "seed": meta.get("seed"), "name": meta.get("name"),
+        "max_error_in_focal_plane": float(inplane.max()),
+        "max_error_out_of_focal_plane": float(out.max()),
+        "after_ramp_from": t_ctrl,
+        "max_error_in_focal_plane_after_ramp": float(inplane[after].max()) if after.any() else math.nan,
+        "max_error_out_of_focal_plane_after_ramp": float(out[after].max()) if after.any() else math.nan,
+        "rms_error_in_focal_plane": float(np.sqrt(np.mean(inplane ** 2))),
+        "rms_error_out_of_focal_plane": float(np.sqrt(np.mean(out ** 2))),
+        "tension_min": float(tens.min()), "tension_max": float(tens.max()),
+    }
+    if "winches_power" in d:
+        res["winch_power_max"] = float(d["winches_power"][:, 1:].max())
+    if "wind_payload" in d and len(d["wind_payload"]) > 64:
+        w = d["wind_payload"]
+        m = min(len(w), len(e))
+        f, _, _, H = spectra(t[:m], e[:m, 1], w[:m, 1])
+        lo = (f >= 0.005) & (f <= 0.02)
+        hi = (f >= 0.3) & (f <= 1.0)
+        if lo.any() and hi.any():
+            res["response_per_gust_low"] = float(np.nanmean(H[lo]))  # m per m/s
+            res["response_per_gust_high"] = float(np.nanmean(H[hi]))
+    return res
+
+
+def write_report(path, out_dir) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    run = load_run(path)
+    d = run["data"]
+    s = summarize_run(run)
+    e = d["cp_error"]
+    t = e[:, 0]
+
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    ax[0].plot(t, e[:, 1], label=r"$\Delta_{za}$")
+    ax[0].plot(t, e[:, 2], label=r"$\Delta_{az}$")
+    ax[0].set_ylabel("in the focal plane [m]")
+    ax[0].legend()
+    ax[1].plot(t, e[:, 3], color="C3")
+    ax[1].set_ylabel("out of the focal plane [m]")
+    ax[1].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(f"CP error ({s['name']}, {'controlled' if s['control'] == 'True' else 'uncontrolled'}, seed {s['seed']})")
+    fig.tight_layout()
+    fig.savefig(out_dir / "cp_error.png", dpi=110)
+    plt.close(fig)
+
+    ws = d["winches_state"]
+    n = (ws.shape[1] - 1) // 3
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for i in range(n):
+        ax.plot(ws[:, 0], ws[:, 1 + 2 * n + i] / 1e3, label=f"tether {i + 1}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("winch tension [kN]")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out_dir / "tensions.png", dpi=110)
+    plt.close(fig)
+
+    if "aerostat_pose" in d:
+        a = d["aerostat_pose"]
+        fig, ax = plt.subplots(figsize=(8, 4))
+        for k, lab in enumerate("xyz"):
+            ax.plot(a[:, 0], a[:, 1 + k] - a[0, 1 + k], label=f"{lab} - {a[0, 1 + k]:.1f} m")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("aerostat displacement [m]")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out_dir / "aerostat.png", dpi=110)
+        plt.close(fig)
+
+    if "winches_power" in d:
+        p = d["winches_power"]
+        fig, ax = plt.subplots(figsize=(8, 4))
+        for i in range(p.shape[1] - 1):
+            ax.plot(p[:, 0], p[:, 1 + i] / 1e3, label=f"tether {i + 1}")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("winch power (tension x reel-in speed) [kW]")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out_dir / "power.png", dpi=110)
+        plt.close(fig)
+
+    if "wind_payload" in d and len(d["wind_payload"]) > 64:
+        w = d["wind_payload"]
+        m = min(len(w), len(e))
+        f, Sx, Su, H = spectra(t[:m], e[:m, 1], w[:m, 1])
+        fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        ax[0].loglog(f[1:], Su[1:], label="gust at the payload (along X) [(m/s)$^2$/Hz]")
+        ax[0].loglog(f[1:], Sx[1:], label=r"payload $\Delta_{za}$ [m$^2$/Hz]")
+        ax[0].legend()
+        ax[1].loglog(f[1:], H[1:])
+        ax[1].set_ylabel("response per gust [m/(m/s)]")
+        ax[1].set_xlabel("frequency [Hz]")
+        for a_ in ax:
+            a_.grid(alpha=0.3, which="both")
+        fig.suptitle("Payload response vs gust spectrum (low-pass behaviour)")
+        fig.tight_layout()
+        fig.savefig(out_dir / "spectrum.png", dpi=110)
+        plt.close(fig)
+
+    (out_dir / "summary.json").write_text(json.dumps(s, indent=2))
+    md = ["# lar_sim run summary", "", f"log: `{path}`", "",
+          "| quantity | value |", "|---|---|"]
+    for k, v in s.items():
+        md.append(f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |")
+    md += ["", "Table 4.4 columns: maximum position error in and out of the focal plane (m).",
+           "Figures: cp_error.png, tensions.png, aerostat.png, power.png, spectrum.png."]
+    (out_dir / "summary.md").write_text("\n".join(md) + "\n")
+    return s

@@ -1,0 +1,32 @@
+"""Issue 4's quick reproductions and the report (the full set: `lar-sim validate`)."""
+
+import json
+
+import pytest
+
+from lar_sim import scenario
+from lar_sim.report import write_report
+from lar_sim.run import simulate
+from lar_sim.validate import print_table, validate
+
+
+def test_quick_reproductions_fall_in_their_bands():
+    rows = validate(quick=True, progress=False)
+    table = print_table(rows)
+    assert all(r.ok for r in rows), table
+    names = " ".join(r.name for r in rows)
+    assert "Table 3.3" in names and "Fig. 3.10" in names and "low-pass" in names
+
+
+def test_report_writes_figures_and_table_4_4_columns(tmp_path):
+    scn = scenario.load("triple_sphere").with_overrides(**{"wind.turbulence.enabled": True})
+    log = tmp_path / "run.mcap"
+    res = simulate(scn, 20.0, control=False, out=log, progress=False)
+    s = write_report(log, tmp_path / "rep")
+    for name in ("cp_error", "tensions", "aerostat", "power", "spectrum"):
+        assert (tmp_path / "rep" / f"{name}.png").stat().st_size > 10_000
+    # The log holds the 50 Hz samples of the per-period series the run saw.
+    assert s["max_error_in_focal_plane"] == pytest.approx(res["max_error_in_focal_plane"], rel=0.05)
+    assert s["max_error_out_of_focal_plane"] == pytest.approx(res["max_error_out_of_focal_plane"], rel=0.05)
+    assert json.loads((tmp_path / "rep" / "summary.json").read_text())["seed"] == "1"
+    assert "| max_error_in_focal_plane |" in (tmp_path / "rep" / "summary.md").read_text()
