@@ -19,7 +19,6 @@ setpoint's progress along that path (feed-forward), the PID acting on the remain
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 
@@ -176,32 +175,13 @@ class WinchControllerNode:
 
 
 def main(argv=None):
-    argv = sys.argv if argv is None else argv
-    from rclpy.utilities import remove_ros_args
+    from lar_sim.nodes.common import spin_main
 
-    ap = argparse.ArgumentParser(
-        prog="winch_controller", description="lar_sim winch controller (one per tether): "
-        "subscribes /lar/cp_setpoint, /lar/tether_<i>/top_position, /lar/statics/equilibrium; "
-        "publishes /lar/tether_<i>/length_cmd. Parameters: the scenario file, tether:=N, "
-        "law:=pid|scheduled, mode:=timer|reactive.")
-    ap.parse_args(remove_ros_args(argv)[1:])
-    import rclpy
-
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = WinchControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    except Exception as exc:  # a bad parameter: say which, exit non-zero
-        print(f"winch_controller: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_main(sys.argv if argv is None else argv, "winch_controller",
+                     "lar_sim winch controller (one per tether): subscribes /lar/cp_setpoint, "
+                     "/lar/tether_<i>/top_position, /lar/statics/equilibrium; publishes "
+                     "/lar/tether_<i>/length_cmd. Parameters: the scenario file, tether:=N, "
+                     "law:=pid|scheduled, mode:=timer|reactive.", WinchControllerNode)
 
 
 if __name__ == "__main__":

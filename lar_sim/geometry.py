@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from .errors import WorkspaceError
-from .scenario import Geometry, Pointing
+from .scenario import Geometry
 
 
 def rotation_zyx(psi: float, theta: float, phi: float) -> np.ndarray:

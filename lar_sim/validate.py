@@ -28,7 +28,7 @@ import numpy as np
 from . import scenario as scenario_mod
 from . import statics
 from .model import build
-from .run import Progress, simulate
+from .run import Progress
 from .simulation import Simulation
 
 

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from rosproc import TURBULENT, Procs, env, isolate_domain, scenario_file, wait_for
+from rosproc import TURBULENT, Procs, isolate_domain, scenario_file, wait_for
 
 isolate_domain()
 rclpy = pytest.importorskip("rclpy")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import signal
+import sys
 
 import yaml
 from rclpy.node import Node
@@ -79,3 +80,35 @@ def install_signal_handlers(on_stop) -> None:
         on_stop()
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
+
+
+def check_help(argv, prog: str, description: str) -> None:
+    """``--help`` (and stray arguments) before rclpy starts: argparse on the non-ROS arguments."""
+    import argparse
+
+    from rclpy.utilities import remove_ros_args
+
+    argparse.ArgumentParser(prog=prog, description=description).parse_args(remove_ros_args(argv)[1:])
+
+
+def spin_main(argv, prog: str, description: str, make_node) -> int:
+    """The plain node main: --help, init, spin until SIGINT, shut down; a bad parameter
+    (any error while building the node) is reported by name with exit status 2."""
+    import rclpy
+
+    check_help(argv, prog, description)
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    except Exception as exc:  # noqa: BLE001 - reported, not swallowed
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -12,19 +12,17 @@ finalize the file; after a SIGKILL, ``lar-sim recover`` rebuilds it from its com
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.utilities import remove_ros_args
 
 from ..errors import LarSimError
 from ..mcap_log import LogWriter
 from ..run import metadata
-from .common import install_signal_handlers, scenario_from_node, steady_clock
+from .common import check_help, install_signal_handlers, scenario_from_node, steady_clock
 
 OWN = {"output": "run.mcap", "prefixes": ["/lar", "/clock", "/diagnostics", "/rosout"],
        "time_source": "auto"}  # sim: /clock (1 ns before the first); wall; auto: sim once a /clock is seen
@@ -112,11 +110,9 @@ class RecorderNode(Node):
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    ap = argparse.ArgumentParser(
-        prog="recorder", description="lar_sim recorder: /lar topics, /clock, /diagnostics and "
-        "/rosout into a rosbag2-compatible MCAP. Parameters: output:=run.mcap, and optionally the "
-        "scenario file (stored as metadata).")
-    ap.parse_args(remove_ros_args(argv)[1:])
+    check_help(argv, "recorder", "lar_sim recorder: /lar topics, /clock, /diagnostics and /rosout "
+               "into a rosbag2-compatible MCAP. Parameters: output:=run.mcap, time_source:=auto|sim|wall, "
+               "and optionally the scenario file (stored as metadata).")
     rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = RecorderNode()
     stop = {"now": False}

@@ -13,14 +13,12 @@ Clock modes (parameter ``clock``):
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 import numpy as np
 import rclpy
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from .. import messages as msgs
 from .. import rosmsg, statics
@@ -29,7 +27,8 @@ from ..errors import LarSimError
 from ..geometry import focal_plane_basis, pointing_of
 from ..model import build
 from ..simulation import Simulation
-from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node, steady_clock
+from .common import (LATCHED_QOS, STATE_QOS, check_help, message_class, scenario_from_node,
+                     steady_clock)
 
 OWN = {"clock": "realtime", "real_time_factor": 1.0, "stop_time": 0.0, "lockstep_timeout": 2.0,
        "controllers": True, "wait_for_recorder": False}
@@ -228,12 +227,11 @@ class SimulatorNode(Node):
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    ap = argparse.ArgumentParser(
-        prog="simulator", description="lar_sim simulator node: publishes the aerostat system's state, "
-        "takes /lar/tether_<i>/length_cmd. Parameters: the scenario file (--ros-args "
-        "--params-file config/triple_sphere.yaml) and clock:=realtime|fast|lockstep, "
-        "real_time_factor, stop_time (simulated seconds; 0 = run until stopped), lockstep_timeout, controllers.")
-    ap.parse_args(remove_ros_args(argv)[1:])
+    check_help(argv, "simulator", "lar_sim simulator node: publishes the aerostat system's state, "
+               "takes /lar/tether_<i>/length_cmd. Parameters: the scenario file (--ros-args "
+               "--params-file config/triple_sphere.yaml) and clock:=realtime|fast|lockstep, "
+               "real_time_factor, stop_time (simulated seconds; 0 = run until stopped), "
+               "lockstep_timeout, controllers, wait_for_recorder.")
     rclpy.init(args=argv)
     node = None
     try:

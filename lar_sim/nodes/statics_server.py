@@ -21,21 +21,18 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 
 import numpy as np
-import rclpy
 from rclpy.node import Node
-from rclpy.utilities import remove_ros_args
 
 from .. import messages as msgs
 from .. import rosmsg, statics
 from ..errors import LarSimError
 from ..geometry import check_pointing, pointing_of
 from ..model import build
-from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node
+from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node, spin_main
 
 OWN = {"setpoint_rate": 100.0}  # [Hz, sim time] the controllers' rate: a smooth path
 
@@ -197,27 +194,10 @@ class StaticsServerNode(Node):
 
 
 def main(argv=None):
-    argv = sys.argv if argv is None else argv
-    ap = argparse.ArgumentParser(
-        prog="statics_server", description="lar_sim statics server: service /lar/statics/compute "
-        "(nav_msgs/srv/GetPlan), topic /lar/pointing_request -> /lar/statics/equilibrium and "
-        "/lar/cp_setpoint. Parameters: the scenario file, setpoint_rate [Hz].")
-    ap.parse_args(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = StaticsServerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    except LarSimError as exc:
-        print(f"statics_server: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_main(sys.argv if argv is None else argv, "statics_server",
+                     "lar_sim statics server: service /lar/statics/compute (nav_msgs/srv/GetPlan), "
+                     "topic /lar/pointing_request -> /lar/statics/equilibrium and /lar/cp_setpoint. "
+                     "Parameters: the scenario file, setpoint_rate [Hz].", StaticsServerNode)
 
 
 if __name__ == "__main__":
