@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup run test bench validate clean
+.PHONY: setup run test test-long bench validate clean
 
 $(STAMP): setup.py requirements-ros.txt
 	$(PY) -m venv $(VENV)
@@ -19,6 +19,12 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
+
+test-long: $(STAMP)
+	$(BIN)/python -m pytest -q -s -m long test
+
+validate: $(STAMP)
+	$(BIN)/lar-sim validate
 
 bench: $(STAMP)
 	$(BIN)/lar-sim bench triple_sphere --duration 20
