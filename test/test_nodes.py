@@ -179,8 +179,8 @@ def test_replay_at_4x_republishes_every_message(procs, tmp_path):
     rec = procs.node("lar_sim.nodes.recorder", None, f"output:={copy}", log=tmp_path / "rec.log")
     time.sleep(2.0)
     t0 = time.monotonic()
-    rp = procs.start([sys.executable, "-m", "lar_sim.nodes.replay", str(log), "--rate", "4"],
-                     tmp_path / "replay.log")
+    rp = procs.start([sys.executable, "-m", "lar_sim.nodes.replay", str(log), "--rate", "4",
+                      "--wait", "60"], tmp_path / "replay.log")
     assert rp.wait(300) == 0, (tmp_path / "replay.log").read_text()
     wall = time.monotonic() - t0
     time.sleep(1.0)
@@ -199,7 +199,10 @@ def test_replay_at_4x_republishes_every_message(procs, tmp_path):
             continue
         assert len(B.get(topic, [])) == len(msgs_a), topic
         assert sorted(B[topic]) == sorted(msgs_a), topic
-    assert wall < 10.0 / 4 + 6.0  # 1 s publisher set-up, 0.5 s drain, start-up of Python
+    assert wall < 10.0 / 4 + 60.0
+    import re
+    took = float(re.search(r"in ([0-9.]+) s", (tmp_path / "replay.log").read_text()).group(1))
+    assert took == pytest.approx(10.0 / 4, rel=0.2)  # the log's 10 s at 4x
 
 
 def _diagnostics_watcher(probe):

@@ -48,6 +48,8 @@ def main(argv=None):
     ap.add_argument("log", help="MCAP log written by lar_sim (or rosbag2)")
     ap.add_argument("--rate", type=float, default=1.0, help="time scale (4 = four times faster)")
     ap.add_argument("--topics", nargs="*", help="only these topics")
+    ap.add_argument("--wait", type=float, default=2.0, metavar="S",
+                    help="wait up to S seconds for every topic to have a subscriber before starting")
     args = ap.parse_args(remove_ros_args(argv)[1:])
     if not args.rate > 0:
         print(f"replay: error: --rate must be > 0, got {args.rate}", file=sys.stderr)
@@ -66,7 +68,12 @@ def main(argv=None):
     node = Node("replay")
     pubs = {cid: node.create_publisher(message_class(tn), topic, LATCHED_QOS if latched else STATE_QOS)
             for cid, (topic, tn, latched) in channels.items()}
-    time.sleep(1.0)  # let subscribers match before the first message
+    # Let subscribers (a recorder, say) discover and match every publisher before the first
+    # message, or give up after --wait seconds.
+    deadline = time.monotonic() + max(args.wait, 0.0)
+    while time.monotonic() < deadline and not all(p.get_subscription_count() > 0 for p in pubs.values()):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(0.2)
     node.get_logger().info(f"replaying {len(msgs)} messages at {args.rate}x")
     try:
         if msgs:
@@ -78,6 +85,8 @@ def main(argv=None):
                 if delay > 0:
                     time.sleep(delay)
                 pubs[cid].publish(bytes(data))
+            node.get_logger().info(f"replayed {len(msgs)} messages in "
+                                   f"{time.perf_counter() - t0:.3f} s")
         time.sleep(0.5)
     except KeyboardInterrupt:
         pass
