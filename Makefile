@@ -15,7 +15,7 @@ $(STAMP): setup.py requirements-ros.txt
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/lar-sim simulate triple_sphere --out run.mcap
+	$(BIN)/lar-sim bringup triple_sphere --out run.mcap
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
