@@ -47,7 +47,8 @@ class Row:
         return isinstance(self.ours, float) and self.band[0] <= self.ours <= self.band[1]
 
 
-def _drift(model, eq, duration):
+def open_loop_drift(model, eq, duration):
+    """Max CP error (in the focal plane, out of it) [m] of an open-loop run from ``eq``."""
     sim = Simulation(model, eq)
     e = []
     for _ in range(int(round(duration / sim.period))):
@@ -95,9 +96,9 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     drift_cases = [(60.0, 0.0)] if quick else cases
     worst_in = worst_out = 0.0
     for za, az in drift_cases:
-        i, o = _drift(model, fz[(za, az)], drift_t)
+        i, o = open_loop_drift(model, fz[(za, az)], drift_t)
         worst_in, worst_out = max(worst_in, i), max(worst_out, o)
-        r_in, r_out = _drift(model, statics.refine(model, fz[(za, az)]), drift_t)
+        r_in, r_out = open_loop_drift(model, statics.refine(model, fz[(za, az)]), drift_t)
         rows.append(Row(f"from refined statics {za:g}/{az:g}, {drift_t:g} s: max CP error",
                         "(beyond the thesis)", 1e3 * max(r_in, r_out), (0.0, 0.1), "mm"))
     rows.append(Row(f"Fig. 3.10 open loop from Fitzsimmons, in plane ({drift_t:g} s)", "1.5 mm",

@@ -9,16 +9,8 @@ from lar_sim import dynamics, model as model_mod, statics
 from lar_sim.environment import WindField
 from lar_sim.integrators import rk4_boundary_radius, rk4_step
 from lar_sim.simulation import Simulation
+from lar_sim.validate import open_loop_drift
 from conftest import TABLE_3_3
-
-
-def _max_errors(sim, duration):
-    e = []
-    for _ in range(int(round(duration / sim.period))):
-        sim.advance()
-        e.append(sim.measure().cp_error)
-    e = np.array(e)
-    return float(np.max(np.hypot(e[:, 0], e[:, 1]))), float(np.max(np.abs(e[:, 2])))
 
 
 @pytest.mark.parametrize("za,az", TABLE_3_3)
@@ -27,7 +19,7 @@ def test_open_loop_from_refined_statics_stays_within_0_1_mm(refined_case, za, az
     less than 0.1 mm in and out of the focal plane (the thesis, from its midpoint-lumped statics,
     saw up to 1.5 mm and 3 mm, Fig. 3.10)."""
     m, eq = refined_case(za, az)
-    inp, out = _max_errors(Simulation(m, eq), 60.0)
+    inp, out = open_loop_drift(m, eq, 60.0)
     assert inp <= 1e-4
     assert out <= 1e-4
 
@@ -36,7 +28,7 @@ def test_open_loop_from_fitzsimmons_drifts_by_thesis_millimetres(fitzsimmons_cas
     """Started from the midpoint-lumped Fitzsimmons answer the CP drifts, as in the thesis'
     Fig. 3.10 (1.5 mm in plane, 3 mm out of it): here between 0.1 and 5 mm over 20 s."""
     m, eq = fitzsimmons_case(60.0, 0.0)
-    inp, out = _max_errors(Simulation(m, eq), 20.0)
+    inp, out = open_loop_drift(m, eq, 20.0)
     assert 1e-4 < max(inp, out) < 5e-3
 
 
