@@ -95,12 +95,8 @@ class WinchControllerNode:
                     self._make()
 
             def on_setpoint(self, msg):
-                p = msg.pose.position
-                cp = np.array([p.x, p.y, p.z])
-                if not np.all(np.isfinite(cp)):
+                if not self.track.add_pose_stamped(msg):
                     return
-                st = msg.header.stamp
-                self.track.add(msgs.stamp_to_time({"sec": st.sec, "nanosec": st.nanosec}), cp)
                 self.setpoint = self.track.latest
                 if self.ctrl is None and self.equilibrium is not None:
                     self._make()

@@ -149,6 +149,16 @@ class SetpointTrack:
             return
         self.prev, self.last = self.last, (t, point)
 
+    def add_pose_stamped(self, msg) -> bool:
+        """Add a geometry_msgs/PoseStamped setpoint (its header stamp and position); a
+        non-finite one is ignored. Returns whether it was taken."""
+        p, st = msg.pose.position, msg.header.stamp
+        cp = np.array([p.x, p.y, p.z])
+        if not np.all(np.isfinite(cp)):
+            return False
+        self.add(st.sec + st.nanosec * 1e-9, cp)
+        return True
+
     @property
     def latest(self):
         return None if self.last is None else self.last[1]

@@ -105,6 +105,20 @@ def summarize_run(run: dict) -> dict:
     return res
 
 
+def _series_figure(plt, path, t, columns, labels, ylabel):
+    """One time-series PNG: each column of ``columns`` against t."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    for k, lab in enumerate(labels):
+        ax.plot(t, columns[:, k], label=lab)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(ylabel)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write_report(path, out_dir) -> dict:
     import matplotlib
 
@@ -136,42 +150,18 @@ def write_report(path, out_dir) -> dict:
 
     ws = d["winches_state"]
     n = (ws.shape[1] - 1) // 3
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for i in range(n):
-        ax.plot(ws[:, 0], ws[:, 1 + 2 * n + i] / 1e3, label=f"tether {i + 1}")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("winch tension [kN]")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(out_dir / "tensions.png", dpi=110)
-    plt.close(fig)
-
+    names = [f"tether {i + 1}" for i in range(n)]
+    _series_figure(plt, out_dir / "tensions.png", ws[:, 0], ws[:, 1 + 2 * n:] / 1e3, names,
+                   "winch tension [kN]")
     if "aerostat_pose" in d:
         a = d["aerostat_pose"]
-        fig, ax = plt.subplots(figsize=(8, 4))
-        for k, lab in enumerate("xyz"):
-            ax.plot(a[:, 0], a[:, 1 + k] - a[0, 1 + k], label=f"{lab} - {a[0, 1 + k]:.1f} m")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("aerostat displacement [m]")
-        ax.legend()
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out_dir / "aerostat.png", dpi=110)
-        plt.close(fig)
-
+        _series_figure(plt, out_dir / "aerostat.png", a[:, 0], a[:, 1:] - a[0, 1:],
+                       [f"{lab} - {a[0, 1 + k]:.1f} m" for k, lab in enumerate("xyz")],
+                       "aerostat displacement [m]")
     if "winches_power" in d:
         p = d["winches_power"]
-        fig, ax = plt.subplots(figsize=(8, 4))
-        for i in range(p.shape[1] - 1):
-            ax.plot(p[:, 0], p[:, 1 + i] / 1e3, label=f"tether {i + 1}")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("winch power (tension x reel-in speed) [kW]")
-        ax.legend()
-        ax.grid(alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out_dir / "power.png", dpi=110)
-        plt.close(fig)
+        _series_figure(plt, out_dir / "power.png", p[:, 0], p[:, 1:] / 1e3, names,
+                       "winch power (tension x reel-in speed) [kW]")
 
     if "wind_payload" in d and len(d["wind_payload"]) > 64:
         w = d["wind_payload"]

@@ -90,12 +90,7 @@ class SimulatorNode(Node):
         self._pubs[topic].publish(rosmsg.encode(type_name, m))
 
     def on_setpoint(self, msg):
-        p = msg.pose.position
-        cp = np.array([p.x, p.y, p.z])
-        if not np.all(np.isfinite(cp)):
-            return
-        st = msg.header.stamp
-        self.track.add(msgs.stamp_to_time({"sec": st.sec, "nanosec": st.nanosec}), cp)
+        self.track.add_pose_stamped(msg)
 
     def update_setpoint(self):
         """The desired CP at the coming measurement (as the controllers see it)."""
