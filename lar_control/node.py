@@ -2,8 +2,8 @@
 
 ``ros2 run lar_sim winch_controller --ros-args --params-file config/triple_sphere.yaml -p tether:=2``
 
-Subscribes ``/lar/cp_setpoint`` (PoseStamped: desired payload pose), ``/lar/tether_<i>/top_position``
-(PointStamped: the tether's actual top node) and ``/lar/statics/equilibrium`` (JointState:
+Subscribes ``/lar/cp_setpoint`` (PoseStamped: desired payload pose), ``/lar/tether_<i>/top_state``
+(Odometry: the tether's actual top node, position and velocity) and ``/lar/statics/equilibrium`` (JointState:
 position = unstretched lengths of the equilibrium for the setpoint); publishes
 ``/lar/tether_<i>/length_cmd`` (Float64: commanded total unstretched length).
 
@@ -68,8 +68,8 @@ class WinchControllerNode:
                                          self.on_setpoint, LATCHED_QOS)
                 self.create_subscription(message_class("sensor_msgs/msg/JointState"),
                                          "/lar/statics/equilibrium", self.on_equilibrium, LATCHED_QOS)
-                self.create_subscription(message_class(msgs.POINT_STAMPED),
-                                         msgs.top_position_topic(self.index)[0], self.on_top, STATE_QOS)
+                self.create_subscription(message_class(msgs.ODOMETRY),
+                                         msgs.top_state_topic(self.index)[0], self.on_top, STATE_QOS)
                 if self.mode == "timer":
                     self.create_timer(self.period, self.on_timer)
                 elif self.mode == "reactive":
@@ -133,19 +133,19 @@ class WinchControllerNode:
                 return (1 - s) * self._anchored(self.previous) + s * self._anchored(self.equilibrium)
 
             def on_top(self, msg):
-                p = msg.point
+                p, v = msg.pose.pose.position, msg.twist.twist.linear
                 st = msg.header.stamp
                 self.last = (st.sec * 1_000_000_000 + st.nanosec,
                              msgs.stamp_to_time({"sec": st.sec, "nanosec": st.nanosec}),
-                             np.array([p.x, p.y, p.z]))
+                             np.array([p.x, p.y, p.z]), np.array([v.x, v.y, v.z]))
                 if self.mode == "reactive":
                     self.answer()
 
             def compute(self):
-                _, t, top = self.last
+                _, t, top, velocity = self.last
                 self.setpoint = self.track.at(t)
                 self.ctrl.initial_length = self._base_length()
-                return self.ctrl.update(t, top, self.setpoint)
+                return self.ctrl.update(t, top, self.setpoint, velocity)
 
             def send(self, value):
                 m = self.Float64()
@@ -175,7 +175,7 @@ def main(argv=None):
 
     return spin_main(sys.argv if argv is None else argv, "winch_controller",
                      "lar_sim winch controller (one per tether): subscribes /lar/cp_setpoint, "
-                     "/lar/tether_<i>/top_position, /lar/statics/equilibrium; publishes "
+                     "/lar/tether_<i>/top_state, /lar/statics/equilibrium; publishes "
                      "/lar/tether_<i>/length_cmd. Parameters: the scenario file, tether:=N, "
                      "law:=pid|scheduled, mode:=timer|reactive.", WinchControllerNode)
 

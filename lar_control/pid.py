@@ -10,8 +10,9 @@ As printed the correction has the sign of positive feedback: when the CP is too 
 + k_p (...) + k_i int (...), which reels in when L > L_d; test_control checks that the printed
 sign diverges and this one converges.
 
-The law is discrete (as a winch-controller node is): the rates are backward differences over the
-time between measurements, the integral a rectangle sum; commands are clamped to the winch's
+The law is sampled (as a winch-controller node is): the rate term is the CP velocity along the
+winch-to-CP direction (dL/dt = u . v, exact, as in the thesis' continuous law), the integral a
+rectangle sum; commands are clamped to the winch's
 range with the integral frozen meanwhile (anti-windup). The gains are ramped from zero
 over ``gain_ramp_time`` after ``start_delay`` (thesis Section 4.3.3). The command sent to the
 simulator is the tether's total unstretched length (l_u1 plus its other segments, unchanged).
@@ -72,19 +73,30 @@ class WinchPID:
         f = self.gains.factor(t)
         return f * self.gains.kd, f * self.gains.kp, f * self.gains.ki
 
-    def update(self, t: float, cp, cp_desired) -> float:
-        """Command for the measurement taken at time t. The rate and the integral use the time
-        since the previous measurement (the period when called every period, as in lockstep);
-        the same measurement twice (a timer faster than the data) repeats the last command."""
+    def update(self, t: float, cp, cp_desired, velocity=None) -> float:
+        """Command for the measurement taken at time t (CP position ``cp`` and, when given, its
+        velocity). The integral uses the time since the previous measurement (the period when
+        called every period, as in lockstep); the same measurement twice (a timer faster than
+        the data) repeats the last command.
+
+        The rate term of Eq. 4.6 uses the measured distance only: -dL/dt. With the setpoint fixed
+        this is d(L_d - L)/dt exactly; while re-pointing, the feed-forward base length carries
+        dL_d/dt, and a setpoint that arrives in steps does not kick the derivative. dL/dt is
+        u . v, the CP velocity along the unit winch-to-CP vector u, as the thesis' continuous
+        law has it. Without a velocity it falls back to the backward difference of L over the
+        period, which is NOT equivalent: at zenith 60 deg with k_d = 4 s that discrete loop has
+        an unstable 5.8 Hz mode (one-period map eigenvalue 1.0014 at 100 Hz, worse at 500 Hz;
+        the velocity loop's largest is 0.99998; see test_control)."""
         if self._prev_t is not None and t <= self._prev_t and self._last_cmd is not None:
             return self._last_cmd
         dt = self.period if self._prev_t is None else t - self._prev_t
-        L = self.distance(cp)
+        d = np.asarray(cp, dtype=float) - self.winch
+        L = math.sqrt(float(d @ d))
         e = self.distance(cp_desired) - L
-        # The rate term uses the measured distance only: -dL/dt. With the setpoint fixed this is
-        # Eq. 4.6's d(L_d - L)/dt exactly; while re-pointing, the feed-forward base length
-        # carries dL_d/dt, and a setpoint that arrives in steps does not kick the derivative.
-        de = 0.0 if self._prev_error is None else -(L - self._prev_error) / dt
+        if velocity is not None:
+            de = -float(d @ np.asarray(velocity, dtype=float)) / L
+        else:
+            de = 0.0 if self._prev_error is None else -(L - self._prev_error) / dt
         self._prev_error, self._prev_t = L, t
         kd, kp, ki = self.gains_at(t, cp)
         integral = self.integral + e * dt if t >= self.gains.start_delay else self.integral

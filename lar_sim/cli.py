@@ -1,4 +1,5 @@
-"""``lar-sim``: the headless command line (statics, simulate, bench, recover)."""
+"""``lar-sim``: the headless command line (statics, stability, simulate, bench, report, validate,
+recover, bringup)."""
 
 from __future__ import annotations
 
@@ -53,6 +54,43 @@ def cmd_statics(args) -> int:
         print("  payload  " + " ".join(f"{v:10.4f}" for v in out["payload_position"]))
         print("  aerostat " + " ".join(f"{v:10.4f}" for v in out["aerostat_position"]))
     return 0
+
+
+def cmd_stability(args) -> int:
+    from lar_control import GainSchedule
+
+    from . import statics
+    from .model import build
+    from .stability import continuous_modes, sampled_modes
+
+    scn = _load(args).with_overrides(**{"controller.kd": args.kd, "controller.kp": args.kp,
+                                        "controller.ki": args.ki, "controller.law": args.law})
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    gains = GainSchedule.from_scenario(scn.controller)
+    modes = {"open_loop": continuous_modes(model, eq, gains, control=False),
+             "continuous": continuous_modes(model, eq, gains),
+             "sampled": sampled_modes(model, eq, gains, scn.controller.law, args.rate)}
+    out = {k: [{"growth_rate": m.growth_rate, "frequency": m.frequency} for m in v[:args.modes]]
+           for k, v in modes.items()}
+    out.update({"stable": modes["sampled"][0].stable, "period": scn.controller.period,
+                "rate": args.rate, "law": scn.controller.law,
+                "gains": {"kd": gains.kd, "kp": gains.kp, "ki": gains.ki}})
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"linear stability of {scn.name} at zenith {scn.pointing.zenith_deg:g}, azimuth "
+          f"{scn.pointing.azimuth_deg:g} deg (mean wind {scn.wind.speed:g} m/s): law "
+          f"{scn.controller.law}, k_d {gains.kd:g} s, k_p {gains.kp:g}, k_i {gains.ki:g} 1/s, "
+          f"sampled every {scn.controller.period:g} s, rate term by {args.rate}")
+    for k, label in (("open_loop", "open loop (winches held)"), ("continuous", "Eq. 4.6 continuous"),
+                     ("sampled", "Eq. 4.6 as lar_sim samples it")):
+        print(f"  {label}: least damped modes")
+        for m in modes[k][:args.modes]:
+            print(f"    growth {m.growth_rate:+10.5f} 1/s  at {m.frequency:7.3f} Hz"
+                  + ("   GROWS" if not m.stable else ""))
+    print("stable" if out["stable"] else "UNSTABLE: the sampled loop has a growing mode")
+    return 0 if out["stable"] else 1
 
 
 def cmd_simulate(args) -> int:
@@ -122,7 +160,7 @@ def cmd_report(args) -> int:
 def cmd_validate(args) -> int:
     from .validate import main_validate
 
-    return main_validate(args.quick, args.seeds, args.duration)
+    return main_validate(args.quick, args.seeds, args.duration, args.out)
 
 
 def cmd_recover(args) -> int:
@@ -141,6 +179,19 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("statics", help="equilibrium for a pointing (Fitzsimmons, then refined)")
     _add_overrides(s)
     s.set_defaults(func=cmd_statics)
+
+    s = sub.add_parser("stability", help="least damped modes of the closed loop about the "
+                       "equilibrium (open, continuous Eq. 4.6, and as sampled); exit 1 if one grows")
+    _add_overrides(s)
+    s.add_argument("--kd", type=float, metavar="S", help="derivative gain [s] (default: scenario)")
+    s.add_argument("--kp", type=float, help="proportional gain (default: scenario)")
+    s.add_argument("--ki", type=float, metavar="1/S", help="integral gain [1/s] (default: scenario)")
+    s.add_argument("--law", help="controller law: pid, scheduled (default: scenario)")
+    s.add_argument("--rate", default="velocity", choices=["velocity", "difference"],
+                   help="rate term from the measured velocity (what lar_sim sends) or by "
+                   "differencing the distance")
+    s.add_argument("--modes", type=int, default=4, help="how many modes to list")
+    s.set_defaults(func=cmd_stability)
 
     s = sub.add_parser("simulate", help="dynamics from the statics answer, recorded to MCAP")
     _add_overrides(s)
@@ -182,6 +233,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--quick", action="store_true", help="a short subset (what the tests run)")
     s.add_argument("--seeds", type=int, default=10)
     s.add_argument("--duration", type=float, default=300.0)
+    s.add_argument("--out", metavar="DIR", help="also write the table, every run's figures "
+                   "(JSON) and the distribution over seeds (PNG) here")
     s.set_defaults(func=cmd_validate)
 
     s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")

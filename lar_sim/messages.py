@@ -27,11 +27,14 @@ CP_SETPOINT = ("/lar/cp_setpoint", "geometry_msgs/msg/PoseStamped")
 MARKERS = ("/lar/markers", "visualization_msgs/msg/MarkerArray")
 DIAGNOSTICS = ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")
 FLOAT64 = "std_msgs/msg/Float64"
-POINT_STAMPED = "geometry_msgs/msg/PointStamped"
+ODOMETRY = "nav_msgs/msg/Odometry"
 
 
-def top_position_topic(i: int) -> tuple[str, str]:
-    return (f"/lar/tether_{i + 1}/top_position", POINT_STAMPED)
+def top_state_topic(i: int) -> tuple[str, str]:
+    """What winch controller i reads every control period: its tether's top node (the CP of the
+    triple-tether system), position and velocity in ``world`` (Odometry's twist is in the
+    child frame, whose axes are those of ``world``)."""
+    return (f"/lar/tether_{i + 1}/top_state", ODOMETRY)
 
 
 def length_cmd_topic(i: int) -> tuple[str, str]:
@@ -72,8 +75,14 @@ def vector3_stamped(t: float, v) -> dict:
     return {"header": header(t), "vector": vec(v)}
 
 
-def point_stamped(t: float, p) -> dict:
-    return {"header": header(t), "point": vec(p)}
+_ZERO36 = [0.0] * 36
+
+
+def odometry(t: float, p, v, child_frame: str) -> dict:
+    """nav_msgs/Odometry with identity orientation (a point), covariances zero (exact state)."""
+    return {"header": header(t), "child_frame_id": child_frame,
+            "pose": {"pose": pose_stamped(t, p)["pose"], "covariance": _ZERO36},
+            "twist": {"twist": twist_stamped(t, v)["twist"], "covariance": _ZERO36}}
 
 
 def float64(x: float) -> dict:
@@ -127,7 +136,7 @@ def state_topics(n_tethers: int) -> list[Topic]:
     """Every topic the simulator publishes (and the headless run records)."""
     base = [CLOCK, PAYLOAD_POSE, AEROSTAT_POSE, PAYLOAD_TWIST, AEROSTAT_TWIST, WINCH_STATE,
             WINCH_POWER, WIND_PAYLOAD, WIND_AEROSTAT, CP_ERROR, MARKERS, DIAGNOSTICS]
-    base += [top_position_topic(i) for i in range(n_tethers)]
+    base += [top_state_topic(i) for i in range(n_tethers)]
     return [Topic(n, t) for n, t in base]
 
 
@@ -158,7 +167,8 @@ def control_rate_messages(meas) -> list[tuple[str, str, dict]]:
     """Published every control period: the clock and what the winch controllers read."""
     t = meas.t
     return ([(*CLOCK, {"clock": stamp(t)})]
-            + [(*top_position_topic(i), point_stamped(t, p)) for i, p in enumerate(meas.top_positions)])
+            + [(*top_state_topic(i), odometry(t, p, v, f"tether_{i + 1}_top"))
+               for i, (p, v) in enumerate(zip(meas.top_positions, meas.top_velocities))])
 
 
 def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:

@@ -74,7 +74,9 @@ def summarize_run(run: dict) -> dict:
     t = e[:, 0]
     inplane = np.hypot(e[:, 1], e[:, 2])
     out = np.abs(e[:, 3])
-    t_ctrl = _control_start(meta) if meta.get("control", "True") == "True" else 0.0
+    # "After the ramp" is the window from the scenario's control start (delay + gain ramp) to the
+    # end, in open-loop runs too: the same gusts of the same seed as the controlled run's window.
+    t_ctrl = _control_start(meta)
     after = t >= t_ctrl
     ws = d["winches_state"]
     n = (ws.shape[1] - 1) // 3

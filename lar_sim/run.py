@@ -149,7 +149,8 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
             if controllers:
                 t_ctrl = msgs.stamp_to_time(msgs.stamp(meas.t))  # as a node reads it
                 for i, c in enumerate(controllers):
-                    cmd = c.update(t_ctrl, meas.top_positions[i], sim.cp_desired)
+                    cmd = c.update(t_ctrl, meas.top_positions[i], sim.cp_desired,
+                                   meas.top_velocities[i])
                     emit(msgs.length_cmd_topic(i)[0], None, meas.t, msgs.float64(cmd))
                     reason = sim.winches.command(i, cmd, meas.t)
                     if reason:

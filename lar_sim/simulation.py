@@ -92,6 +92,7 @@ class Measurement:
     aerostat_position: np.ndarray
     aerostat_velocity: np.ndarray
     top_positions: np.ndarray  # (n_t, 3) each tether's top node (all equal: the CP)
+    top_velocities: np.ndarray  # (n_t, 3) their velocities
     lengths: np.ndarray  # (n_t,) total unstretched length of each tether
     reel_rates: np.ndarray  # (n_t,)
     winch_tensions: np.ndarray  # (n_t,) tension of the lowermost segment
@@ -163,6 +164,7 @@ class Simulation:
             t=self.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),
             aerostat_position=X[m.aerostat].copy(), aerostat_velocity=V[m.aerostat].copy(),
             top_positions=np.repeat(X[m.payload][None, :], m.n_tethers, axis=0),
+            top_velocities=np.repeat(V[m.payload][None, :], m.n_tethers, axis=0),
             lengths=self.winches.total.copy(), reel_rates=self.winches.rate.copy(),
             winch_tensions=winch_t, top_tensions=f[m.tether_segments[:, -1]],
             leash_tension=float(f[m.leash_segments[0]]),

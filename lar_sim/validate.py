@@ -12,6 +12,10 @@ command exits 1 if any row falls outside. ``--quick`` runs a short subset (the t
   median over seeds within a factor 2; the uncontrolled error larger than the controlled.
 - Nahon (1999): the system is a low-pass filter on gusts: payload response per unit gust at
   0.3-1 Hz below a tenth of that at 0.005-0.02 Hz.
+- Section 4.2.9 at zenith 0 (k_d 2 s, k_p 5, k_i 5/s): reported (the thesis gives "similar" to
+  the six-tether 0.02 / 0.04 m); controlled below uncontrolled.
+- Linear stability (lar_sim/stability.py): the sampled loop lar_sim runs, with the thesis' gains,
+  has no growing mode about the equilibria of both cases.
 - Nahon, Gilardi & Lambert (JGCD 2002): 50 kW per winch, reported beside our peak (no band).
 """
 
@@ -25,11 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lar_control import GainSchedule
+
 from . import scenario as scenario_mod
 from . import statics
 from .model import build
 from .run import Progress
 from .simulation import Simulation
+from .stability import sampled_modes
 
 
 @dataclass
@@ -81,7 +88,8 @@ def _one(args):
 
 
 def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, workers: int = 2,
-             progress: bool = True) -> list[Row]:
+             progress: bool = True, runs: list | None = None) -> list[Row]:
+    """The reproduction rows; ``runs`` (a list) receives every turbulent run's summary."""
     rows: list[Row] = []
     base = scenario_mod.load("triple_sphere")
     model = build(base)
@@ -106,19 +114,31 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     rows.append(Row(f"Fig. 3.10 open loop from Fitzsimmons, out of plane ({drift_t:g} s)", "3 mm",
                     1e3 * worst_out, (0.0, 6.0), "mm"))
 
+    # Linear stability of the sampled loop lar_sim runs (lar_sim/stability.py), thesis gains.
+    for za, gains in ((0.0, (2.0, 5.0, 5.0)), (60.0, (4.0, 1.0, 1.0))):
+        scn = turbulent_case(za, gains)
+        m = build(scn)
+        mode = sampled_modes(m, statics.equilibrium(m), GainSchedule.from_scenario(scn.controller))[0]
+        rows.append(Row(f"Eq. 4.6 loop as sampled, {za:g}/0, thesis gains: largest growth rate "
+                        f"({mode.frequency:.2f} Hz)", "stable", mode.growth_rate, (-math.inf, 0.0), "1/s"))
+
     n = 1 if quick else seeds
     dur = 60.0 if quick else duration
-    jobs = [(60.0, (4.0, 1.0, 1.0), s, c, dur) for s in range(1, n + 1) for c in (True, False)]
+    cases = [(60.0, (4.0, 1.0, 1.0))] if quick else [(60.0, (4.0, 1.0, 1.0)), (0.0, (2.0, 5.0, 5.0))]
+    jobs = [(za, g, s, c, dur) for za, g in cases for s in range(1, n + 1) for c in (True, False)]
     bar = Progress(len(jobs), "validate (turbulent runs)", enabled=progress, delay=0.0)
     results = []
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as ex:
         for k, r in enumerate(ex.map(_one, jobs)):
+            r["zenith"] = jobs[k][0]
             results.append(r)
+            if runs is not None:
+                runs.append(r)
             bar.update(k + 1, f"{time.perf_counter() - t0:6.0f} s")
     bar.close()
-    ctrl = [r for r in results if r["control"]]
-    unc = [r for r in results if not r["control"]]
+    ctrl = [r for r in results if r["control"] and r["zenith"] == 60.0]
+    unc = [r for r in results if not r["control"] and r["zenith"] == 60.0]
     key_in = "max_error_in_focal_plane_after_ramp" if not quick else "max_error_in_focal_plane"
     key_out = "max_error_out_of_focal_plane_after_ramp" if not quick else "max_error_out_of_focal_plane"
     med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
@@ -127,14 +147,33 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
                         "0.28 m", med(ctrl, key_in), (0.14, 0.56), "m"))
         rows.append(Row(f"Sec. 4.2.9 controlled 60/0, out of plane (median of {n} seeds)", "0.23 m",
                         med(ctrl, key_out), (0.115, 0.46), "m"))
-        rows.append(Row("controlled / uncontrolled max error (in plane + out), median", "< 1",
+        rows.append(Row("controlled / uncontrolled max error (in plane + out), 60/0, median", "< 1",
                         (med(ctrl, key_in) + med(ctrl, key_out)) / (med(unc, key_in) + med(unc, key_out)),
                         (0.0, 1.0)))
+        c0 = [r for r in results if r["control"] and r["zenith"] == 0.0]
+        u0 = [r for r in results if not r["control"] and r["zenith"] == 0.0]
+        # The thesis gives no triple-tether number at 0/0, only "similar magnitude" to the
+        # six-tether 0.02 / 0.04 m: reported, and the ordering checked.
+        rows.append(Row(f"Sec. 4.2.9 controlled 0/0 (k_d 2, k_p 5, k_i 5), in plane, median", "~0.02 m",
+                        med(c0, key_in), None, "m"))
+        rows.append(Row(f"Sec. 4.2.9 controlled 0/0, out of plane, median", "~0.04 m",
+                        med(c0, key_out), None, "m"))
+        rows.append(Row("controlled / uncontrolled max error (in plane + out), 0/0, median", "< 1",
+                        (med(c0, key_in) + med(c0, key_out)) / (med(u0, key_in) + med(u0, key_out)),
+                        (0.0, 1.0)))
+        rows.append(Row("  60/0 uncontrolled, whole run: in plane / out of plane, median [m]", "",
+                        f"{med(unc, 'max_error_in_focal_plane'):.3f} / "
+                        f"{med(unc, 'max_error_out_of_focal_plane'):.3f}", None))
+        for label, rs in (("controlled", ctrl), ("uncontrolled", unc)):
+            rows.append(Row(f"  60/0 {label}: in plane / out of plane, seed range [m]", "",
+                            "{:.3f}-{:.3f} / {:.3f}-{:.3f}".format(
+                                min(r[key_in] for r in rs), max(r[key_in] for r in rs),
+                                min(r[key_out] for r in rs), max(r[key_out] for r in rs)), None))
     lo = med(unc, "response_per_gust_low")
     hi = med(unc, "response_per_gust_high")
     rows.append(Row("Nahon (1999) low-pass: response per gust, 0.3-1 Hz / 0.005-0.02 Hz", "<< 1",
                     hi / lo if lo > 0 else math.nan, (0.0, 0.1)))
-    rows.append(Row("peak winch power, controlled (Nahon et al. 2002: 50 kW)", "50 kW",
+    rows.append(Row("peak winch power, controlled 60/0 (Nahon et al. 2002: 50 kW)", "50 kW",
                     max(r.get("winch_power_max", 0.0) for r in ctrl) / 1e3, None, "kW"))
     return rows
 
@@ -148,9 +187,52 @@ def print_table(rows: list[Row]) -> str:
     return "\n".join(out)
 
 
-def main_validate(quick: bool, seeds: int, duration: float) -> int:
-    rows = validate(quick=quick, seeds=seeds, duration=duration)
-    print(print_table(rows))
+def plot_distribution(runs: list, path) -> None:
+    """Max CP error per seed, controlled vs uncontrolled, per case, with the thesis' figures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    thesis = {60.0: (0.28, 0.23), 0.0: (0.02, 0.04)}
+    zeniths = sorted({r["zenith"] for r in runs}, reverse=True)
+    fig, axes = plt.subplots(1, len(zeniths), figsize=(6 * len(zeniths), 4.5), squeeze=False)
+    for ax, za in zip(axes[0], zeniths):
+        data, labels = [], []
+        for control in (True, False):
+            rs = [r for r in runs if r["zenith"] == za and r["control"] == control]
+            for key, lab in (("in_focal_plane", "in plane"), ("out_of_focal_plane", "out of plane")):
+                k = f"max_error_{key}_after_ramp"
+                data.append([r.get(k, r[f"max_error_{key}"]) for r in rs])
+                labels.append(f"{'ctrl' if control else 'open'}\n{lab}")
+        ax.boxplot(data, showfliers=True)
+        ax.set_xticks(range(1, len(labels) + 1), labels)
+        for j, v in enumerate(thesis.get(za, ())):
+            ax.plot(j + 1, v, "r*", ms=12, label="thesis (controlled)" if j == 0 else None)
+        ax.set_title(f"zenith {za:g}, azimuth 0: max CP error over {len(data[0])} seeds")
+        ax.set_ylabel("max CP error after the gain ramp [m]")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main_validate(quick: bool, seeds: int, duration: float, out=None) -> int:
+    runs: list = []
+    rows = validate(quick=quick, seeds=seeds, duration=duration, runs=runs)
+    table = print_table(rows)
+    print(table)
+    if out is not None:
+        import json
+        from pathlib import Path
+
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "validate.txt").write_text(table + "\n")
+        (d / "runs.json").write_text(json.dumps(runs, indent=1, default=float))
+        plot_distribution(runs, d / "max_error_over_seeds.png")
+        print(f"table, runs and plot in {d}")
     bad = [r for r in rows if not r.ok]
     if bad:
         print(f"{len(bad)} reproduction(s) outside their band", file=sys.stderr)

@@ -34,6 +34,17 @@ def test_statics_json_contract():
     assert out["residual_force"] <= 1e-6
 
 
+def test_stability_exit_code_says_whether_a_mode_grows():
+    """`lar-sim stability` exits 0 for the loop lar_sim runs at 60/0 with the thesis' gains and
+    1 (naming the growing mode) when the rate term differences the distance."""
+    common = ("stability", "triple_sphere", "--zenith", "60", "--kd", "4", "--kp", "1", "--ki", "1")
+    ok = run_cli(*common, "--json")
+    out = json.loads(ok.stdout)
+    assert out["stable"] and out["sampled"][0]["growth_rate"] < 0
+    bad = run_cli(*common, "--rate", "difference", check=False)
+    assert bad.returncode == 1 and "GROWS" in bad.stdout
+
+
 def test_simulate_json_and_log(tmp_path):
     """A short closed-loop run: the summary keys, and a log that decodes with the ROS 2 schemas
     it carries (mcap-ros2-support), with the scenario YAML and seed as metadata."""

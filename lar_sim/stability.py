@@ -1,0 +1,124 @@
+"""Linear stability of the closed loop about an equilibrium: what a winch-controller designer asks
+before running turbulence.
+
+Two views of the Eq. 4.6 loop (thesis Section 4.1) about the statics answer, mean wind only:
+
+- ``continuous_modes``: the law as the thesis integrates it, l_u1 an algebraic function of the
+  state (dL/dt = u . v exact, the integral as three extra ODEs, the ideal winch of Eq. 4.6): the
+  eigenvalues of the 183-state Jacobian.
+- ``sampled_modes``: what lar_sim actually runs: the real ``lar_control`` controllers, sampled
+  every ``controller.period``, commanding winches that reach each command over the next period,
+  with the RK4 steps of ``Simulation.advance``. Its one-period map is linearised by central
+  differences; a multiplier |mu| > 1 is a growing mode, reported as sigma = ln|mu| / period and
+  the frequency of arg(mu). The winch limits do not enter (they do not bind for a small
+  perturbation), nor does turbulence.
+
+Both return ``Mode`` lists sorted least stable first.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from lar_control import GainSchedule, make_controller
+
+from . import dynamics
+from .environment import WindField
+from .integrators import jacobian
+from .model import SystemModel
+from .simulation import Simulation
+
+
+@dataclass(frozen=True)
+class Mode:
+    growth_rate: float  # sigma [1/s]: > 0 grows
+    frequency: float  # [Hz]
+
+    @property
+    def stable(self) -> bool:
+        return self.growth_rate < 0.0
+
+
+def _sorted_modes(lam: np.ndarray) -> list[Mode]:
+    lam = lam[lam.imag >= 0]  # one of each conjugate pair
+    lam = lam[np.argsort(-lam.real)]
+    return [Mode(float(z.real), float(abs(z.imag)) / (2 * math.pi)) for z in lam]
+
+
+def _full_gains(gains: GainSchedule) -> GainSchedule:
+    return GainSchedule(gains.kd, gains.kp, gains.ki, 0.0, 0.0)
+
+
+def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool = True) -> list[Mode]:
+    """Eigenvalues of the continuous Eq. 4.6 loop (or the open loop) about ``eq``; drops the
+    three zero eigenvalues of the open loop's integrator states."""
+    wind = WindField(model.mean_wind)
+    low, W = model.lowermost(), model.winches
+    Ld = np.linalg.norm(eq.desired_cp - W, axis=1)
+    n3 = 3 * model.n_free
+    g = _full_gains(gains) if control else GainSchedule(0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def f(t, y):
+        X, V, z = y[:n3].reshape(-1, 3), y[n3:2 * n3].reshape(-1, 3), y[2 * n3:]
+        d = X[model.payload] - W
+        L = np.linalg.norm(d, axis=1)
+        e = Ld - L
+        l0 = eq.l0.copy()  # the corrected-sign Eq. 4.6, as lar_control applies it
+        l0[low] += g.kd * (-(d @ V[model.payload]) / L) + g.kp * e + g.ki * z
+        F, _ = dynamics.forces(model, t, X, V, l0, wind)
+        mass = dynamics.node_masses(model, X, l0)[:, None]
+        return np.concatenate((V.ravel(), (F / mass).ravel(), e))
+
+    y0 = np.concatenate((eq.positions.ravel(), np.zeros(n3), np.zeros(model.n_tethers)))
+    lam = np.linalg.eigvals(jacobian(f, 0.0, y0))
+    if not control:
+        lam = lam[np.abs(lam) > 1e-9]
+    return _sorted_modes(lam)
+
+
+def sampled_modes(model: SystemModel, eq, gains: GainSchedule, law: str = "pid",
+                  rate: str = "velocity") -> list[Mode]:
+    """Multipliers of the sampled loop's one-period map, as modes. ``rate``: ``velocity`` (the
+    controllers get the top node's velocity, as lar_sim's topics give it) or ``difference``
+    (they difference the distance over the period)."""
+    if rate not in ("velocity", "difference"):
+        raise ValueError(f"rate must be velocity or difference, got {rate!r}")
+    sim = Simulation(model, eq)
+    # The linearisation is about zero reel speed: rate and acceleration limits do not bind for
+    # an infinitesimal perturbation, but they would for the finite differences' steps.
+    sim.winches.cfg = replace(sim.winches.cfg, max_rate=1e12, max_acceleration=1e12)
+    T, nt = sim.period, model.n_tethers
+    g = _full_gains(gains)
+    totals0 = model.tether_lengths(eq.l0)
+    ctrls = [make_controller(law, model.winches, i, totals0[i], g, T, eq.desired_cp)
+             for i in range(nt)]
+    ny = sim.y.size
+    low = sim.lower
+
+    def period_map(s):
+        y, l_low, L_prev, integral = s[:ny], s[ny:ny + nt], s[ny + nt:ny + 2 * nt], s[ny + 2 * nt:]
+        sim.y = y.copy()
+        sim.l0 = eq.l0.copy()
+        sim.l0[low] = l_low
+        sim.t, sim.k = T, 1
+        w = sim.winches
+        w.total = model.tether_lengths(sim.l0)
+        w.rate = np.zeros(nt)
+        meas = sim.measure()
+        for i, c in enumerate(ctrls):
+            c.integral, c._prev_error, c._prev_t, c._last_cmd = integral[i], L_prev[i], 0.0, None
+            v = meas.top_velocities[i] if rate == "velocity" else None
+            w.command(i, c.update(T, meas.top_positions[i], eq.desired_cp, v), T)
+        sim.advance(expect_commands=True)
+        return np.concatenate((sim.y, sim.l0[low], [c._prev_error for c in ctrls],
+                               [c.integral for c in ctrls]))
+
+    L0 = np.linalg.norm(eq.positions[model.payload] - model.winches, axis=1)
+    s0 = np.concatenate((dynamics.pack(eq.positions, np.zeros_like(eq.positions)), eq.l0[low],
+                         L0, np.zeros(nt)))
+    mu = np.linalg.eigvals(jacobian(lambda _t, s: period_map(s), 0.0, s0))
+    mu = mu[np.abs(mu) > 1e-12]
+    return _sorted_modes(np.log(mu.astype(complex)) / T)

@@ -1,0 +1,84 @@
+"""The Eq. 4.6 winch law: its sign, its rate term, and the stability of the loop lar_sim samples."""
+
+import functools
+
+import numpy as np
+import pytest
+
+from lar_control import GainSchedule, WinchPID
+from lar_sim import model as model_mod
+from lar_sim import scenario, statics
+from lar_sim.report import load_run, summarize_run
+from lar_sim.run import simulate
+from lar_sim.stability import continuous_modes, sampled_modes
+
+THESIS_GAINS = {0.0: (2.0, 5.0, 5.0), 60.0: (4.0, 1.0, 1.0)}  # Section 4.2.9 (kd [s], kp, ki [1/s])
+
+
+@functools.lru_cache(maxsize=None)
+def case(za):
+    m = model_mod.build(scenario.load("triple_sphere").with_overrides(**{"pointing.zenith_deg": za}))
+    return m, statics.equilibrium(m)
+
+
+def full(gains):
+    return GainSchedule(*gains, start_delay=0.0, ramp_time=0.0)
+
+
+def test_rate_term_is_the_cp_velocity_along_the_tether():
+    """A CP 1 m beyond its setpoint, moving away from the winch at 1 m/s: Eq. 4.6 (corrected
+    sign) reels in k_p x 1 m + k_d x 1 m/s + k_i x 1 m x dt."""
+    c = WinchPID([0.0, 0.0, 0.0], 1000.0, full((2.0, 5.0, 0.5)), period=0.01)
+    cmd = c.update(0.01, [0.0, 0.0, 601.0], [0.0, 0.0, 600.0], velocity=[0.0, 0.0, 1.0])
+    assert cmd == pytest.approx(1000.0 - 5.0 - 2.0 - 0.5 * 0.01, abs=1e-12)
+    # A velocity across the tether does not change the distance: no rate term.
+    c2 = WinchPID([0.0, 0.0, 0.0], 1000.0, full((2.0, 0.0, 0.0)), period=0.01)
+    assert c2.update(0.01, [0.0, 0.0, 600.0], [0.0, 0.0, 600.0], velocity=[3.0, 0.0, 0.0]) == 1000.0
+
+
+@pytest.mark.parametrize("za", [0.0, 60.0])
+def test_sampled_loop_is_stable_and_matches_the_continuous_law(za):
+    """At 100 Hz with the measured rate the loop keeps the continuous law's modes: no growing
+    mode, and the least damped one within 5 % of the continuous loop's decay rate."""
+    m, eq = case(za)
+    g = full(THESIS_GAINS[za])
+    sampled = sampled_modes(m, eq, g)[0]
+    cont = continuous_modes(m, eq, g)[0]
+    assert sampled.growth_rate < 0 and cont.growth_rate < 0
+    assert sampled.growth_rate == pytest.approx(cont.growth_rate, rel=0.05)
+    assert sampled.frequency == pytest.approx(cont.frequency, rel=0.01)
+
+
+def test_differenced_distance_destabilises_the_60_degree_loop():
+    """Backward-differencing L over the 10 ms period instead (what a controller without a velocity
+    would do) makes the 60/0 loop grow at about 5.8 Hz: why lar_sim sends the velocity."""
+    m, eq = case(60.0)
+    worst = sampled_modes(m, eq, full(THESIS_GAINS[60.0]), rate="difference")[0]
+    assert worst.growth_rate > 0.05
+    assert 4.0 < worst.frequency < 8.0
+
+
+def test_printed_sign_of_eq_4_6_is_unstable():
+    """Eq. 4.6 as printed pays out tether when the CP is too far from the winch."""
+    m, eq = case(0.0)
+    printed = tuple(-k for k in THESIS_GAINS[0.0])
+    assert sampled_modes(m, eq, full(printed))[0].growth_rate > 0.1
+
+
+def test_turbulent_closed_loop_beats_open_loop_at_60_degrees(tmp_path):
+    """Zenith 60, turbulence, thesis gains (ramped over 30 s here): after the ramp the controlled
+    CP error is below the uncontrolled one over the same gusts and no tether goes slack."""
+    scn = scenario.load("triple_sphere").with_overrides(**{
+        "pointing.zenith_deg": 60.0, "wind.turbulence.enabled": True,
+        "controller.kd": 4.0, "controller.kp": 1.0, "controller.ki": 1.0,
+        "controller.start_delay": 10.0, "controller.gain_ramp_time": 30.0})
+    m, eq = case(60.0)
+    runs, err = {}, {}
+    for c in (True, False):
+        log = tmp_path / f"{c}.mcap"
+        runs[c] = simulate(scn, 90.0, control=c, out=log, progress=False, start=eq)
+        s = summarize_run(load_run(log))  # over the same 50 s after the ramp in both runs
+        err[c] = s["max_error_in_focal_plane_after_ramp"] + s["max_error_out_of_focal_plane_after_ramp"]
+    assert err[True] < 0.8 * err[False], err
+    assert runs[True]["tension_min"] > 1000.0
+    assert np.isfinite(runs[True]["winch_power_max"])
