@@ -24,7 +24,7 @@ test-long: $(STAMP)
 	$(BIN)/python -m pytest -q -s -m long test
 
 validate: $(STAMP)
-	$(BIN)/lar-sim validate
+	$(BIN)/lar-sim validate --out validation
 
 bench: $(STAMP)
 	$(BIN)/lar-sim bench triple_sphere --duration 20

@@ -25,6 +25,9 @@
       # reached in 4 s.
       slew_rate_deg_s: 0.2
       slew_acceleration_deg_s2: 0.05
+      # The statics server publishes the path at the controllers' rate (sim time), so that a
+      # controller never sees a setpoint older than one period: a smooth path.
+      setpoint_rate: 100.0       # [Hz]
 
     atmosphere:
       model: isa                 # ISO 2533 standard atmosphere (troposphere), density at each point's altitude
@@ -94,6 +97,12 @@
       # controller period is a whole number of steps. See lar_sim/integrators.py.
       time_step: 0.0
       stability_safety: 0.7
+      # Numerical, not physical: reeling changes only the lowermost segment; once it is outside
+      # [0.5, 1.5] x the mean of the tether's other segments, the tether is re-meshed into equal
+      # segments (lar_sim/simulation.py). Wider lets one segment stretch far from the thesis'
+      # 10 equal ones; narrower re-meshes often (each re-mesh moves nodes by interpolation).
+      remesh_min_ratio: 0.5
+      remesh_max_ratio: 1.5
 
     winch:                       # not given in the thesis, which commands l_u1 directly (an ideal winch)
       # Loose enough not to bind in the thesis' cases, so its results are reproduced; the logged
@@ -116,6 +125,10 @@
       ki: 5.0                    # [1/s]
       start_delay: 20.0          # [s] Section 4.3.3: wait for the initial transient
       gain_ramp_time: 100.0      # [s] Section 4.3.3: gains ramped from zero to full
+      # Setpoints arrive stamped, at their own pace; each controller extrapolates the last two
+      # linearly to its measurement's time, at most this long (a few setpoint periods; beyond it
+      # the path has stopped or its publisher is gone, and the last setpoint is held).
+      setpoint_horizon: 0.5      # [s]
 
     statics:                     # Fitzsimmons' procedure, Section 3.2
       force_tolerance: 1.5       # epsilon_f, Eq. 3.13

@@ -56,7 +56,7 @@ class WinchControllerNode:
                 self.period = self.scn.controller.period
                 self.ctrl = None
                 self.setpoint = None  # the desired CP at the measurement being answered
-                self.track = SetpointTrack()
+                self.track = SetpointTrack(self.scn.controller.setpoint_horizon)
                 self.equilibrium = None  # newest (cp, length of this tether)
                 self.previous = None  # the one before it, while re-pointing from it
                 self.last = None  # (stamp ns, top position)

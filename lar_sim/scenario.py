@@ -34,6 +34,7 @@ class Pointing:
     max_zenith_deg: float  # edge of the workspace
     slew_rate_deg_s: float  # angular rate of the setpoint path between pointings [deg/s]
     slew_acceleration_deg_s2: float  # its angular acceleration [deg/s^2]
+    setpoint_rate: float  # [Hz, sim time] how often the statics server publishes the path
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,8 @@ class Integrator:
     method: str  # "rk4"
     time_step: float  # [s]; 0 selects the step from the stability limit
     stability_safety: float  # fraction of the RK4 stability limit used when time_step is 0
+    remesh_min_ratio: float  # re-mesh a tether when its lowermost segment is shorter than
+    remesh_max_ratio: float  # ... or longer than these times its other segments' mean
 
 
 @dataclass(frozen=True)
@@ -140,6 +143,7 @@ class Controller:
     ki: float  # [1/s]
     start_delay: float  # [s]
     gain_ramp_time: float  # [s]
+    setpoint_horizon: float  # [s] longest linear extrapolation of the stamped setpoints
 
 
 @dataclass(frozen=True)
@@ -298,10 +302,13 @@ def _validate(obj, prefix):
         _positive(obj, prefix, "time_step", allow_zero=True)
         if not 0 < obj.stability_safety <= 1:
             raise ScenarioError(f"'{prefix}stability_safety' must be in (0, 1]")
+        if not 0 < obj.remesh_min_ratio < 1 < obj.remesh_max_ratio:
+            raise ScenarioError(f"'{prefix}remesh_min_ratio' and 'remesh_max_ratio' must satisfy "
+                                f"0 < min < 1 < max, got {obj.remesh_min_ratio}, {obj.remesh_max_ratio}")
     elif isinstance(obj, Controller):
         if obj.law not in ("pid", "scheduled"):
             raise ScenarioError(f"'{prefix}law' must be 'pid' or 'scheduled', got {obj.law!r}")
-        _positive(obj, prefix, "period")
+        _positive(obj, prefix, "period", "setpoint_horizon")
         _positive(obj, prefix, "start_delay", "gain_ramp_time", allow_zero=True)
     elif isinstance(obj, Winch):
         _positive(obj, prefix, "max_rate", "max_acceleration", "min_length",
@@ -321,7 +328,7 @@ def _validate(obj, prefix):
     elif isinstance(obj, Pointing):
         if not 0 < obj.max_zenith_deg < 90:
             raise ScenarioError(f"'{prefix}max_zenith_deg' must be in (0, 90)")
-        _positive(obj, prefix, "slew_rate_deg_s", "slew_acceleration_deg_s2")
+        _positive(obj, prefix, "slew_rate_deg_s", "slew_acceleration_deg_s2", "setpoint_rate")
     elif isinstance(obj, Scenario):
         _positive(obj, prefix, "duration", allow_zero=True)
 

@@ -176,7 +176,8 @@ class Simulation:
 
     # -- time stepping -----------------------------------------------------------------------
     def remesh(self) -> None:
-        """Re-mesh each tether whose lowermost segment is outside [0.5, 1.5] x the others' mean
+        """Re-mesh each tether whose lowermost segment is outside [remesh_min_ratio,
+        remesh_max_ratio] (config: integrator, 0.5 and 1.5) x the others' mean
         (a long re-pointing reels hundreds of metres): the tether's unstretched length is split
         equally again and its internal nodes are moved, with their velocities, to the new
         material points, interpolated along the present shape by unstretched arc length from
@@ -185,11 +186,12 @@ class Simulation:
         X, V = dynamics.split(m, self.y)
         P, U = m.extended(X), np.concatenate((V, np.zeros((m.n_tethers, 3))))
         changed = False
+        lo, hi = m.scenario.integrator.remesh_min_ratio, m.scenario.integrator.remesh_max_ratio
         for i in range(m.n_tethers):
             segs = m.tether_segments[i]
             l0 = self.l0[segs]
             mean_other = float(np.mean(l0[1:]))
-            if 0.5 * mean_other <= l0[0] <= 1.5 * mean_other:
+            if lo * mean_other <= l0[0] <= hi * mean_other:
                 continue
             nodes = m.tether_nodes[i]
             s_old = np.concatenate(([0.0], np.cumsum(l0[::-1])))[::-1]  # from the CP, per node

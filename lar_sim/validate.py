@@ -203,12 +203,14 @@ def plot_distribution(runs: list, path) -> None:
             rs = [r for r in runs if r["zenith"] == za and r["control"] == control]
             for key, lab in (("in_focal_plane", "in plane"), ("out_of_focal_plane", "out of plane")):
                 k = f"max_error_{key}_after_ramp"
-                data.append([r.get(k, r[f"max_error_{key}"]) for r in rs])
+                data.append([r[k] if math.isfinite(r.get(k, math.nan)) else r[f"max_error_{key}"]
+                             for r in rs])  # a run shorter than the ramp: its whole length
                 labels.append(f"{'ctrl' if control else 'open'}\n{lab}")
         ax.boxplot(data, showfliers=True)
         ax.set_xticks(range(1, len(labels) + 1), labels)
         for j, v in enumerate(thesis.get(za, ())):
-            ax.plot(j + 1, v, "r*", ms=12, label="thesis (controlled)" if j == 0 else None)
+            ax.plot(j + 1, v, "r*", ms=12, label=("thesis, controlled" + (
+                " (six-tether, 'similar')" if za == 0.0 else "")) if j == 0 else None)
         ax.set_title(f"zenith {za:g}, azimuth 0: max CP error over {len(data[0])} seeds")
         ax.set_ylabel("max CP error after the gain ramp [m]")
         ax.grid(alpha=0.3)

@@ -64,7 +64,7 @@ class SimulatorNode(Node):
         self.create_subscription(message_class(msgs.CP_SETPOINT[1]), msgs.CP_SETPOINT[0],
                                  self.on_setpoint, LATCHED_QOS)
         from lar_control.pid import SetpointTrack
-        self.track = SetpointTrack()
+        self.track = SetpointTrack(self.scn.controller.setpoint_horizon)
         self.emitter = StateEmitter(self.model, self.sim.period, self.publish)
         self.reasons: list[str] = []
         self.k = 0

@@ -34,7 +34,7 @@ from ..geometry import check_pointing, pointing_of
 from ..model import build
 from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node, spin_main
 
-OWN = {"setpoint_rate": 100.0}  # [Hz, sim time] the controllers' rate: a smooth path
+OWN: dict = {}
 
 
 def plan_poses(t: float, model, eq) -> list[dict]:
@@ -106,7 +106,7 @@ class StaticsServerNode(Node):
         self.publish_setpoint(self.setpoint)
         self.path = None  # (start, end, t_start, angle [deg])
         self.slew = (self.scn.pointing.slew_rate_deg_s, self.scn.pointing.slew_acceleration_deg_s2)
-        self.create_timer(1.0 / float(own["setpoint_rate"]), self.on_timer)
+        self.create_timer(1.0 / self.scn.pointing.setpoint_rate, self.on_timer)
         self.get_logger().info(f"initial pointing solved: residual {eq.residual_force:.2e} N")
 
     def now_s(self) -> float:
@@ -197,7 +197,7 @@ def main(argv=None):
     return spin_main(sys.argv if argv is None else argv, "statics_server",
                      "lar_sim statics server: service /lar/statics/compute (nav_msgs/srv/GetPlan), "
                      "topic /lar/pointing_request -> /lar/statics/equilibrium and /lar/cp_setpoint. "
-                     "Parameters: the scenario file, setpoint_rate [Hz].", StaticsServerNode)
+                     "Parameters: the scenario file.", StaticsServerNode)
 
 
 if __name__ == "__main__":
