@@ -107,7 +107,8 @@
     winch:                       # not given in the thesis, which commands l_u1 directly (an ideal winch)
       # Loose enough not to bind in the thesis' cases, so its results are reproduced; the logged
       # power (tension x reel speed) shows what a real winch would need. With 2 m/s and 2 m/s^2
-      # the Eq. 4.6 gains of Section 4.2.9 go unstable at zenith 60 deg (measured, see README).
+      # the Eq. 4.6 gains of Section 4.2.9 saturate them at zenith 60 deg and the CP swings by
+      # metres (measured, see README).
       max_rate: 5.0              # [m/s]
       max_acceleration: 50.0     # [m/s^2]
       # Commands outside [min_length, max_length] (total unstretched length) are rejected. The

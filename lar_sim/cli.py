@@ -160,7 +160,7 @@ def cmd_report(args) -> int:
 def cmd_validate(args) -> int:
     from .validate import main_validate
 
-    return main_validate(args.quick, args.seeds, args.duration, args.out)
+    return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale)
 
 
 def cmd_recover(args) -> int:
@@ -233,6 +233,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--quick", action="store_true", help="a short subset (what the tests run)")
     s.add_argument("--seeds", type=int, default=10)
     s.add_argument("--duration", type=float, default=300.0)
+    s.add_argument("--intensity-scale", type=float, default=1.0, metavar="X",
+                   help="multiply the turbulence intensities (a sensitivity run)")
     s.add_argument("--out", metavar="DIR", help="also write the table, every run's figures "
                    "(JSON) and the distribution over seeds (PNG) here")
     s.set_defaults(func=cmd_validate)

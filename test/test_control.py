@@ -66,19 +66,21 @@ def test_printed_sign_of_eq_4_6_is_unstable():
 
 
 def test_turbulent_closed_loop_beats_open_loop_at_60_degrees(tmp_path):
-    """Zenith 60, turbulence, thesis gains (ramped over 30 s here): after the ramp the controlled
-    CP error is below the uncontrolled one over the same gusts and no tether goes slack."""
+    """Zenith 60, turbulence, thesis gains (ramped over 15 s here): over the 40 s after the ramp
+    the controlled CP error is below the uncontrolled one over the same gusts (at least 20 %
+    less; the 10-seed validation gives 77 % less) and no tether goes slack."""
     scn = scenario.load("triple_sphere").with_overrides(**{
         "pointing.zenith_deg": 60.0, "wind.turbulence.enabled": True,
         "controller.kd": 4.0, "controller.kp": 1.0, "controller.ki": 1.0,
-        "controller.start_delay": 10.0, "controller.gain_ramp_time": 30.0})
+        "controller.start_delay": 5.0, "controller.gain_ramp_time": 15.0})
     m, eq = case(60.0)
     runs, err = {}, {}
     for c in (True, False):
         log = tmp_path / f"{c}.mcap"
-        runs[c] = simulate(scn, 90.0, control=c, out=log, progress=False, start=eq)
-        s = summarize_run(load_run(log))  # over the same 50 s after the ramp in both runs
+        runs[c] = simulate(scn, 60.0, control=c, out=log, progress=False, start=eq)
+        s = summarize_run(load_run(log))  # over the same 40 s after the ramp in both runs
         err[c] = s["max_error_in_focal_plane_after_ramp"] + s["max_error_out_of_focal_plane_after_ramp"]
+    print(f"60/0, 40 s after the ramp: controlled {err[True]:.3f} m, open loop {err[False]:.3f} m")
     assert err[True] < 0.8 * err[False], err
     assert runs[True]["tension_min"] > 1000.0
     assert np.isfinite(runs[True]["winch_power_max"])

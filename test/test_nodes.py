@@ -244,21 +244,30 @@ def test_faults_and_bad_input(procs, probe, tmp_path):
     # Bad commands on tether 3's topic (its controller keeps commanding sane values).
     pub = probe.create_publisher(Float64, "/lar/tether_3/length_cmd", 10)
     assert wait_for(lambda: pub.get_subscription_count() > 0, 10, spin=spin)
-    for bad in (float("nan"), -5.0, 1e6):
-        m = Float64()
-        m.data = bad
-        pub.publish(m)
-        spin_for(probe, 0.3)
-    assert wait_for(lambda: sum("rejected" in s[2] for s in seen) >= 1, 10, spin=spin)
+    # A subscription seen by the publisher may not have matched it yet (DDS discovery is not
+    # symmetric): messages sent in that gap are dropped, so the bad commands are sent again
+    # until the simulator has reported one.
+
+    def send_bad_commands():
+        for bad in (float("nan"), -5.0, 1e6):
+            m = Float64()
+            m.data = bad
+            pub.publish(m)
+            spin_for(probe, 0.3)
+        return sum("rejected" in s[2] for s in seen) >= 1
+    assert wait_for(send_bad_commands, 10, spin=spin)
     rejected = " ".join(s[2] for s in seen if "rejected" in s[2])
     assert "non-finite" in rejected or "non-positive" in rejected or "more than" in rejected
     # Out of the workspace: zenith 80 deg.
     sp_pub = probe.create_publisher(PoseStamped, "/lar/pointing_request", 10)
     assert wait_for(lambda: sp_pub.get_subscription_count() > 0, 10, spin=spin)
     bad = _pose(probe, 500 * math.sin(math.radians(80)), 0.0, 500 * math.cos(math.radians(80)))
-    sp_pub.publish(bad)
-    assert wait_for(lambda: any("pointing rejected" in s[2] and "outside the workspace" in s[2]
-                                for s in seen), 20, spin=spin)
+
+    def request_bad_pointing():
+        sp_pub.publish(bad)
+        spin_for(probe, 0.5)
+        return any("pointing rejected" in s[2] and "outside the workspace" in s[2] for s in seen)
+    assert wait_for(request_bad_pointing, 20, spin=spin)
     spin_for(probe, 2.0)
     assert sim.poll() is None  # the simulation goes on
     assert state["t"] > t_held + 1.0 and state["pos"][1] == pytest.approx(held, abs=1e-3)
