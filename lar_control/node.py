@@ -38,8 +38,8 @@ class WinchControllerNode:
     def __new__(cls, *a, **kw):
         from rclpy.node import Node
 
-        from lar_sim.nodes.common import (LATCHED_QOS, STATE_QOS, message_class, scenario_from_node,
-                                          steady_clock)
+        from lar_sim.nodes.common import (LATCHED_QOS, LATEST_QOS, STATE_QOS, message_class,
+                                          scenario_from_node, steady_clock)
 
         class _Node(Node):
             def __init__(self):
@@ -69,7 +69,7 @@ class WinchControllerNode:
                 self.create_subscription(message_class("sensor_msgs/msg/JointState"),
                                          "/lar/statics/equilibrium", self.on_equilibrium, LATCHED_QOS)
                 self.create_subscription(message_class(msgs.ODOMETRY),
-                                         msgs.top_state_topic(self.index)[0], self.on_top, STATE_QOS)
+                                         msgs.top_state_topic(self.index)[0], self.on_top, LATEST_QOS)
                 if self.mode == "timer":
                     self.create_timer(self.period, self.on_timer)
                 elif self.mode == "reactive":

@@ -17,6 +17,13 @@ _ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# Streams where only the newest sample matters to the node acting on it (length commands at the
+# simulator, the tether-top state at a controller): a consumer that falls behind (a loaded
+# machine) takes the newest value instead of working through a backlog of stale ones. rclpy takes
+# one message per subscription per wait, so a deep queue there grows without bound once the
+# producer outpaces it, and a new publisher's message waits behind up to `depth` old ones.
+LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -4,7 +4,10 @@
 
 Clock modes (parameter ``clock``):
 - ``realtime``: one control period per (period / real_time_factor) of wall time; a late tick
-  catches up and counts a deadline miss.
+  catches up and counts a deadline miss. A tick computes at most ``max_catchup`` periods: when
+  the machine cannot keep pace, the simulated clock slips behind the wall clock (the reported
+  real-time factor drops below 1 and the slipped periods are counted on /diagnostics) instead
+  of the catch-up growing without bound and starving the command subscriptions.
 - ``fast``: as fast as it computes.
 - ``lockstep``: after publishing period k the simulator waits for one command from every
   controller before it advances; a controller silent for ``lockstep_timeout`` wall seconds is
@@ -27,11 +30,11 @@ from ..errors import LarSimError
 from ..geometry import focal_plane_basis, pointing_of
 from ..model import build
 from ..simulation import Simulation
-from .common import (LATCHED_QOS, STATE_QOS, check_help, message_class, scenario_from_node,
-                     steady_clock)
+from .common import (LATCHED_QOS, LATEST_QOS, STATE_QOS, check_help, message_class,
+                     scenario_from_node, steady_clock)
 
 OWN = {"clock": "realtime", "real_time_factor": 1.0, "stop_time": 0.0, "lockstep_timeout": 2.0,
-       "controllers": True, "wait_for_recorder": False}
+       "max_catchup": 5, "controllers": True, "wait_for_recorder": False}
 
 
 class SimulatorNode(Node):
@@ -44,6 +47,9 @@ class SimulatorNode(Node):
         self.rtf_target = float(own["real_time_factor"])
         self.duration = float(own["stop_time"])
         self.lockstep_timeout = float(own["lockstep_timeout"])
+        self.max_catchup = int(own["max_catchup"])
+        if self.max_catchup < 1:
+            raise LarSimError(f"max_catchup must be at least 1 period, got {self.max_catchup}")
         self.expect_commands = bool(own["controllers"])
         self.wait_for_recorder = bool(own["wait_for_recorder"])
         self.model = build(self.scn)
@@ -60,7 +66,7 @@ class SimulatorNode(Node):
                                                            STATE_QOS)
         self._cmd_subs = [self.create_subscription(
             message_class(msgs.FLOAT64), msgs.length_cmd_topic(i)[0],
-            lambda m, i=i: self.on_command(i, m.data), STATE_QOS) for i in range(n)]
+            lambda m, i=i: self.on_command(i, m.data), LATEST_QOS) for i in range(n)]
         self.create_subscription(message_class(msgs.CP_SETPOINT[1]), msgs.CP_SETPOINT[0],
                                  self.on_setpoint, LATCHED_QOS)
         from lar_control.pid import SetpointTrack
@@ -69,6 +75,7 @@ class SimulatorNode(Node):
         self.reasons: list[str] = []
         self.k = 0
         self.deadline_misses = 0
+        self.slipped = 0  # realtime periods given up when the machine could not keep pace
         self.wall0 = None
         self.pending: dict[int, float] = {}
         self.active = set(range(n))  # controllers waited for in lockstep
@@ -122,7 +129,7 @@ class SimulatorNode(Node):
             wall = time.perf_counter() - (self.wall0 or time.perf_counter())
             rtf = meas.t / wall if wall > 0 else 0.0
             status = status_list(meas, rtf, self.sim.winches.rejected, self.reasons,
-                                 self.deadline_misses)
+                                 self.deadline_misses, self.slipped)
         self.emitter.emit(meas, self.k, final=self.finished(), status=status)
 
     def finished(self) -> bool:
@@ -156,10 +163,13 @@ class SimulatorNode(Node):
             self.wall0 = now
             self.emit_state()
             return
-        due = int((now - self.wall0) * self.rtf_target / self.sim.period)
+        due = int((now - self.wall0) * self.rtf_target / self.sim.period) - self.slipped
         behind = due - self.k
         if behind > 1:
             self.deadline_misses += behind - 1
+        if behind > self.max_catchup:
+            self.slipped += behind - self.max_catchup
+            behind = self.max_catchup
         for _ in range(max(1, behind)):
             self.advance()
             self.emit_state()
@@ -226,7 +236,8 @@ def main(argv=None):
                "takes /lar/tether_<i>/length_cmd. Parameters: the scenario file (--ros-args "
                "--params-file config/triple_sphere.yaml) and clock:=realtime|fast|lockstep, "
                "real_time_factor, stop_time (simulated seconds; 0 = run until stopped), "
-               "lockstep_timeout, controllers, wait_for_recorder.")
+               "lockstep_timeout, max_catchup (realtime: most periods computed per tick), controllers, "
+               "wait_for_recorder.")
     rclpy.init(args=argv)
     node = None
     try:
