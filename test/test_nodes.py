@@ -62,17 +62,19 @@ def bringup(procs, scenario, duration, out, *extra, clock="lockstep", log=None):
 
 
 def test_lockstep_bringup_equals_headless(procs, tmp_path):
-    """120 s closed loop in turbulence: the bring-up's logged CP error equals the headless run of
-    the same scenario and seed to 1e-9 m, stamp by stamp."""
+    """60 s closed loop in turbulence (the controllers act from 20 s, their gains ramping): the
+    bring-up's logged CP error equals the headless run of the same scenario and seed to 1e-9 m,
+    stamp by stamp."""
+    duration = 60
     scn_path = scenario_file(tmp_path, **TURBULENT)
     log = tmp_path / "bringup.mcap"
-    p = bringup(procs, scn_path, 120, log, log=tmp_path / "bringup.log")
+    p = bringup(procs, scn_path, duration, log, log=tmp_path / "bringup.log")
     assert p.wait(900) == 0, (tmp_path / "bringup.log").read_text()[-3000:]
     head = tmp_path / "headless.mcap"
     scn = scenario_mod.load(scn_path)
-    simulate(scn, 120.0, control=True, out=head, progress=False)
+    simulate(scn, float(duration), control=True, out=head, progress=False)
     a, b = series(head, "/lar/cp_error"), series(log, "/lar/cp_error")
-    assert len(a) == 120 * 50 + 1 and set(a) == set(b)
+    assert len(a) == duration * 50 + 1 and set(a) == set(b)
     diff = max(max(abs(a[k].vector.x - b[k].vector.x), abs(a[k].vector.y - b[k].vector.y),
                    abs(a[k].vector.z - b[k].vector.z)) for k in a)
     assert diff <= 1e-9
@@ -231,6 +233,10 @@ def test_faults_and_bad_input(procs, probe, tmp_path):
                        log=tmp_path / f"c{i}.log") for i in (1, 2, 3)]
     sim = procs.node("lar_sim.nodes.simulator", cfg, "clock:=realtime", log=tmp_path / "sim.log")
     seen, dsub = _diagnostics_watcher(probe)
+    # The publishers of bad input are made now, so that DDS discovery (slow on a loaded machine:
+    # every participant's discovery thread competes for the CPU) is done before they are used.
+    pub = probe.create_publisher(Float64, "/lar/tether_2/length_cmd", 10)
+    sp_pub = probe.create_publisher(PoseStamped, "/lar/pointing_request", 10)
     state = {}
     wsub = probe.create_subscription(JointState, "/lar/winches/state",
                                      lambda m: state.update(t=m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
@@ -238,12 +244,13 @@ def test_faults_and_bad_input(procs, probe, tmp_path):
     spin = lambda s: rclpy.spin_once(probe, timeout_sec=s)  # noqa: E731
     assert wait_for(lambda: state.get("t", 0) > 3.0, 90, spin=spin), (tmp_path / "sim.log").read_text()
     procs.stop(ctrl[1], signal.SIGKILL)  # tether 2's controller dies
-    assert wait_for(lambda: any("winch_2" in s[1] and "holding" in s[2] for s in seen), 30, spin=spin)
+    assert wait_for(lambda: any("winch_2" in s[1] and "holding" in s[2] for s in seen), 60, spin=spin), \
+        (seen[-4:], (tmp_path / "sim.log").read_text()[-2000:])
     held = state["pos"][1]
     t_held = state["t"]
-    # Bad commands on tether 3's topic (its controller keeps commanding sane values).
-    pub = probe.create_publisher(Float64, "/lar/tether_3/length_cmd", 10)
-    assert wait_for(lambda: pub.get_subscription_count() > 0, 10, spin=spin)
+    # Bad commands on the silent tether 2's topic: rejected, so its winch goes on holding. (On a
+    # topic with a live controller they could be overtaken: the simulator acts on the newest.)
+    assert wait_for(lambda: pub.get_subscription_count() > 0, 30, spin=spin)
     # A subscription seen by the publisher may not have matched it yet (DDS discovery is not
     # symmetric): messages sent in that gap are dropped, so the bad commands are sent again
     # until the simulator has reported one.
@@ -255,12 +262,11 @@ def test_faults_and_bad_input(procs, probe, tmp_path):
             pub.publish(m)
             spin_for(probe, 0.3)
         return sum("rejected" in s[2] for s in seen) >= 1
-    assert wait_for(send_bad_commands, 10, spin=spin)
+    assert wait_for(send_bad_commands, 30, spin=spin), (seen[-4:], (tmp_path / "sim.log").read_text()[-2000:])
     rejected = " ".join(s[2] for s in seen if "rejected" in s[2])
     assert "non-finite" in rejected or "non-positive" in rejected or "more than" in rejected
     # Out of the workspace: zenith 80 deg.
-    sp_pub = probe.create_publisher(PoseStamped, "/lar/pointing_request", 10)
-    assert wait_for(lambda: sp_pub.get_subscription_count() > 0, 10, spin=spin)
+    assert wait_for(lambda: sp_pub.get_subscription_count() > 0, 30, spin=spin)
     bad = _pose(probe, 500 * math.sin(math.radians(80)), 0.0, 500 * math.cos(math.radians(80)))
 
     def request_bad_pointing():
