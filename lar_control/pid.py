@@ -61,6 +61,15 @@ class WinchPID:
         self._prev_t = None
         self._last_cmd = None
 
+    def state(self) -> tuple[float, float | None, float | None]:
+        """The controller's memory: (integral, previous distance L, time of that measurement)."""
+        return self.integral, self._prev_error, self._prev_t
+
+    def set_state(self, integral: float, previous_distance: float | None, previous_t: float | None):
+        """Restore a memory from ``state()`` (the next update is computed afresh, not repeated)."""
+        self.integral = float(integral)
+        self._prev_error, self._prev_t, self._last_cmd = previous_distance, previous_t, None
+
     def distance(self, p) -> float:
         """Winch-to-point distance (Eq. 4.5)."""
         return math.sqrt(float(np.sum((np.asarray(p) - self.winch) ** 2)))

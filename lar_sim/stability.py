@@ -109,12 +109,12 @@ def sampled_modes(model: SystemModel, eq, gains: GainSchedule, law: str = "pid",
         w.rate = np.zeros(nt)
         meas = sim.measure()
         for i, c in enumerate(ctrls):
-            c.integral, c._prev_error, c._prev_t, c._last_cmd = integral[i], L_prev[i], 0.0, None
+            c.set_state(integral[i], L_prev[i], 0.0)
             v = meas.top_velocities[i] if rate == "velocity" else None
             w.command(i, c.update(T, meas.top_positions[i], eq.desired_cp, v), T)
         sim.advance(expect_commands=True)
-        return np.concatenate((sim.y, sim.l0[low], [c._prev_error for c in ctrls],
-                               [c.integral for c in ctrls]))
+        memory = [c.state() for c in ctrls]
+        return np.concatenate((sim.y, sim.l0[low], [m[1] for m in memory], [m[0] for m in memory]))
 
     L0 = np.linalg.norm(eq.positions[model.payload] - model.winches, axis=1)
     s0 = np.concatenate((dynamics.pack(eq.positions, np.zeros_like(eq.positions)), eq.l0[low],
