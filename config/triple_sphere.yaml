@@ -41,9 +41,16 @@
       gradient_height: 500.0     # z_g of Eq. 3.17; the profile is constant above it
       exponent: 0.19             # Eq. 3.17, rural terrain
       direction_deg: 180.0       # wind angle from +X to the wind vector (180 blows toward -X), Section 3.4
-      turbulence:                # replaces Nahon (1999)'s model, see lar_sim/turbulence.py
+      # Turbulence replaces Nahon (1999)'s model (not given in the thesis): MIL-HDBK-1797 von
+      # Karman, lar_sim/turbulence.py. Below 1000 ft the intensities follow the 20 ft wind; above
+      # 2000 ft they come from the handbook's probability-of-exceedance chart, blended linearly in
+      # between (the payload, 500 m, is at 1640 ft). 1e-2 is the chart's "light" curve, the
+      # mildest named severity and the usual default (e.g. MATLAB's turbulence blocks): sigma_u
+      # ~ 1.5 m/s at the payload, 2.1 m/s at the aerostat; 0.43 m/s below 1000 ft.
+      turbulence:
         enabled: false           # off for the statics/dynamics match of Section 3.4
-        intensity_scale: 1.0     # MIL-HDBK-1797 low-altitude intensities from the 20 ft wind
+        exceedance_probability: 1.0e-2  # MIL-HDBK-1797 Fig. 266 column above 1000 ft: "light"
+        intensity_scale: 1.0     # sensitivity knob: multiplies all intensities
         sample_rate: 20.0        # [Hz] precomputed series; 10 Hz Nyquist >> the 1 Hz band that matters
         coherence_decay: 12.0    # IEC 61400-1 ed. 3 exponential coherence
         coherence_length: 340.2  # [m] IEC 61400-1: L_c = 8.1 x 42 m

@@ -160,7 +160,8 @@ def cmd_report(args) -> int:
 def cmd_validate(args) -> int:
     from .validate import main_validate
 
-    return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale)
+    return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale,
+                         args.exceedance_probability)
 
 
 def cmd_recover(args) -> int:
@@ -235,6 +236,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=300.0)
     s.add_argument("--intensity-scale", type=float, default=1.0, metavar="X",
                    help="multiply the turbulence intensities (a sensitivity run)")
+    s.add_argument("--exceedance-probability", type=float, default=None, metavar="P",
+                   help="MIL-HDBK-1797 probability of exceedance above 1000 ft instead of the "
+                   "scenario's (a sensitivity run)")
     s.add_argument("--out", metavar="DIR", help="also write the table, every run's figures "
                    "(JSON) and the distribution over seeds (PNG) here")
     s.set_defaults(func=cmd_validate)

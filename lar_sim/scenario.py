@@ -49,6 +49,7 @@ class Atmosphere:
 @dataclass(frozen=True)
 class Turbulence:
     enabled: bool
+    exceedance_probability: float  # MIL-HDBK-1797 Fig. 266 column for h > 1000 ft
     intensity_scale: float  # multiplies the MIL-HDBK-1797 intensities
     sample_rate: float  # [Hz] of the precomputed gust series
     coherence_decay: float  # a of the IEC 61400-1 coherence
@@ -323,6 +324,9 @@ def _validate(obj, prefix):
     elif isinstance(obj, Turbulence):
         _positive(obj, prefix, "intensity_scale", "sample_rate", "coherence_decay",
                   "coherence_length")
+        if not 1e-6 <= obj.exceedance_probability <= 0.2:
+            raise ScenarioError(f"'{prefix}exceedance_probability' must lie in [1e-6, 0.2] (the "
+                                f"range of MIL-HDBK-1797 Fig. 266), got {obj.exceedance_probability}")
     elif isinstance(obj, Recording):
         _positive(obj, prefix, "rate", "marker_rate")
     elif isinstance(obj, Pointing):

@@ -10,10 +10,15 @@ with Taylor's hypothesis at the local mean speed U):
 each integrating to s^2. Low altitude (h in ft, 10 < h < 1000): L_u = 2 L_v = h / (0.177 +
 0.000823 h)^1.2, 2 L_w = h, s_w = 0.1 W_20, s_u = s_v = s_w / (0.177 + 0.000823 h)^0.4, with W_20 the
 mean wind at 20 ft (from Eq. 3.17 here). Medium/high altitude (h > 2000 ft): L_u = 2 L_v = 2 L_w =
-2500 ft; between 1000 and 2000 ft the scales are interpolated linearly. The intensities are held at
-their 1000 ft values above 1000 ft (the handbook's high-altitude intensities come from a
-probability-of-exceedance table, not from the mean wind; holding them keeps the gusts tied to the
-same W_20). ``intensity_scale`` multiplies all three s.
+2500 ft, s_u = s_v = s_w from the handbook's probability-of-exceedance chart (MIL-HDBK-1797
+Fig. 266, the same data as MIL-F-8785C Fig. 7), read at the scenario's
+``exceedance_probability``, linearly in altitude and in log10 of the probability. Between 1000
+and 2000 ft the handbook interpolates linearly between the low-altitude model at 1000 ft and the
+medium/high-altitude one at 2000 ft: both the scales and the intensities are blended so. (Until
+2026-12-14 this module held the intensities at their 1000 ft values, which is not the handbook:
+at the payload's 500 m, 1640 ft, that gave 0.43 m/s where the handbook gives 0.57, 0.85 and
+1.5 m/s for the 2e-1, 1e-1 and 1e-2 curves, with the 4.3 m/s 20 ft wind of Eq. 3.17 here.)
+``intensity_scale`` multiplies all three s.
 
 Spatial correlation: each component is synthesised (Veers 1988, Sandia SAND88-0152) at fixed
 stations (every segment's midpoint, the payload and the aerostat, at their equilibrium positions;
@@ -46,7 +51,35 @@ class GustParameters:
     mean_speed: np.ndarray  # (n,) local mean wind [m/s]
 
 
-def mil_hdbk_1797(z: np.ndarray, w20: float, intensity_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+# MIL-HDBK-1797 Fig. 266 (= MIL-F-8785C Fig. 7): medium/high-altitude RMS intensity [ft/s] by
+# altitude [ft] (rows) and probability of exceedance (columns); 10^-2 is "light", 10^-3
+# "moderate", 10^-5 "severe". Rows up to 7500 ft: the structure stays below 2500 ft.
+EXCEEDANCE_PROBABILITIES = (2e-1, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
+HIGH_ALTITUDE_FT = (500.0, 1750.0, 3750.0, 7500.0)
+HIGH_ALTITUDE_SIGMA_FPS = (
+    (3.2, 4.2, 6.6, 8.6, 11.8, 15.6, 18.7),
+    (2.2, 3.6, 6.9, 9.6, 13.0, 17.6, 21.5),
+    (1.5, 3.3, 7.4, 10.6, 16.0, 23.0, 28.4),
+    (0.0, 1.6, 6.7, 10.1, 15.1, 23.6, 30.2),
+)
+
+
+def high_altitude_sigma(h_ft, probability: float) -> np.ndarray:
+    """Medium/high-altitude intensity [m/s] at altitudes h [ft] >= 500 ft (Fig. 266), linear in
+    altitude and in log10(probability of exceedance)."""
+    lo, hi = EXCEEDANCE_PROBABILITIES[-1], EXCEEDANCE_PROBABILITIES[0]
+    if not (lo <= probability <= hi):
+        raise ValueError(f"probability of exceedance must lie in [{lo:g}, {hi:g}] "
+                         f"(MIL-HDBK-1797 Fig. 266), got {probability!r}")
+    table = np.asarray(HIGH_ALTITUDE_SIGMA_FPS)
+    logs = -np.log10(EXCEEDANCE_PROBABILITIES)  # increasing
+    column = np.array([np.interp(-math.log10(probability), logs, row) for row in table])
+    h = np.clip(np.asarray(h_ft, dtype=float), HIGH_ALTITUDE_FT[0], HIGH_ALTITUDE_FT[-1])
+    return FT * np.interp(h, HIGH_ALTITUDE_FT, column)
+
+
+def mil_hdbk_1797(z: np.ndarray, w20: float, exceedance_probability: float = 1e-1,
+                  intensity_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(sigma (n, 3), L (n, 3)) of u, v, w at altitudes z [m] (see module docstring)."""
     h = np.clip(np.asarray(z, dtype=float) / FT, 10.0, None)  # ft
     h_low = np.minimum(h, 1000.0)
@@ -55,9 +88,13 @@ def mil_hdbk_1797(z: np.ndarray, w20: float, intensity_scale: float = 1.0) -> tu
     Lw_low = h_low / 2.0
     s_w = 0.1 * w20 * np.ones_like(h)
     s_uv = s_w / base ** 0.4
-    sigma = intensity_scale * np.column_stack([s_uv, s_uv, s_w])
-    # 1000 -> 2000 ft: scales blend linearly to 2500 ft (L_u) / 1250 ft (L_v, L_w).
+    # 1000 -> 2000 ft: linear blend of the low-altitude model at 1000 ft (where s_u = s_v = s_w,
+    # the base being 1) and the medium/high-altitude one at 2000 ft; above 2000 ft the latter.
     s = np.clip((h - 1000.0) / 1000.0, 0.0, 1.0)
+    s_high = high_altitude_sigma(np.maximum(h, 2000.0), exceedance_probability)
+    s_uv = (1 - s) * s_uv + s * s_high
+    s_w = (1 - s) * s_w + s * s_high
+    sigma = intensity_scale * np.column_stack([s_uv, s_uv, s_w])
     Lu = (1 - s) * Lu_low + s * 2500.0
     Lv = (1 - s) * Lu_low / 2 + s * 1250.0
     Lw = (1 - s) * Lw_low + s * 1250.0
@@ -82,7 +119,8 @@ class GustField:
     """Precomputed gust time series at fixed stations; ``at(t)`` -> (n_stations, 3) [m/s]."""
 
     def __init__(self, stations: np.ndarray, mean_wind, duration: float, seed: int,
-                 sample_rate: float = 20.0, intensity_scale: float = 1.0, decay: float = 12.0,
+                 sample_rate: float = 20.0, intensity_scale: float = 1.0,
+                 exceedance_probability: float = 1e-1, decay: float = 12.0,
                  coherence_length: float = 340.2, convection_height: float | None = None):
         stations = np.atleast_2d(np.asarray(stations, dtype=float))
         self.stations = stations
@@ -95,7 +133,7 @@ class GustField:
         freqs = np.arange(1, nt // 2) * df  # skip 0 (no mean) and Nyquist
         U = np.maximum(mean_wind.speed_at(stations[:, 2]), 0.1)
         w20 = float(mean_wind.speed_at(20 * FT))
-        sigma, L = mil_hdbk_1797(stations[:, 2], w20, intensity_scale)
+        sigma, L = mil_hdbk_1797(stations[:, 2], w20, exceedance_probability, intensity_scale)
         self.params = GustParameters(sigma, L, U)
         zc = float(np.mean(stations[:, 2])) if convection_height is None else convection_height
         U_c = max(float(mean_wind.speed_at(zc)), 0.1)
@@ -162,5 +200,5 @@ def wind_for(model, positions: np.ndarray, duration: float, seed: int):
         return WindField(model.mean_wind)
     gusts = GustField(stations_of(model, positions), model.mean_wind, duration, seed,
                       sample_rate=tb.sample_rate, intensity_scale=tb.intensity_scale,
-                      decay=tb.coherence_decay, coherence_length=tb.coherence_length)
+                      exceedance_probability=tb.exceedance_probability, decay=tb.coherence_decay, coherence_length=tb.coherence_length)
     return WindField(model.mean_wind, gusts)

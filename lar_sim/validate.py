@@ -66,21 +66,23 @@ def open_loop_drift(model, eq, duration):
     return float(np.max(np.hypot(e[:, 0], e[:, 1]))), float(np.max(np.abs(e[:, 2])))
 
 
-def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), intensity_scale=1.0):
+def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None = None):
+    """The default scenario with turbulence on, at a pointing and gains; ``turbulence`` overrides
+    keys of wind.turbulence (a sensitivity run)."""
+    extra = {f"wind.turbulence.{k}": v for k, v in (turbulence or {}).items()}
     return scenario_mod.load("triple_sphere").with_overrides(**{
-        "wind.turbulence.enabled": True, "pointing.zenith_deg": zenith,
-        "wind.turbulence.intensity_scale": intensity_scale,
+        "wind.turbulence.enabled": True, "pointing.zenith_deg": zenith, **extra,
         "controller.kd": gains[0], "controller.kp": gains[1], "controller.ki": gains[2]})
 
 
 def _one(args):
-    zenith, gains, seed, control, duration, intensity_scale = args
+    zenith, gains, seed, control, duration, turbulence = args
     from .run import simulate as sim_run
     from .report import summarize_run, load_run
     import os
     import tempfile
 
-    scn = turbulent_case(zenith, gains, intensity_scale)
+    scn = turbulent_case(zenith, gains, turbulence)
     with tempfile.TemporaryDirectory() as d:
         path = os.path.join(d, "run.mcap")
         res = sim_run(scn, duration, control=control, out=path, seed=seed, progress=False)
@@ -91,8 +93,9 @@ def _one(args):
 
 def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, workers: int = 2,
              progress: bool = True, runs: list | None = None,
-             intensity_scale: float = 1.0) -> list[Row]:
-    """The reproduction rows; ``runs`` (a list) receives every turbulent run's summary."""
+             turbulence: dict | None = None) -> list[Row]:
+    """The reproduction rows; ``runs`` (a list) receives every turbulent run's summary;
+    ``turbulence`` overrides wind.turbulence keys in every turbulent run."""
     rows: list[Row] = []
     base = scenario_mod.load("triple_sphere")
     model = build(base)
@@ -128,7 +131,7 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     n = 1 if quick else seeds
     dur = 60.0 if quick else duration
     cases = [(60.0, (4.0, 1.0, 1.0))] if quick else [(60.0, (4.0, 1.0, 1.0)), (0.0, (2.0, 5.0, 5.0))]
-    jobs = [(za, g, s, c, dur, intensity_scale) for za, g in cases for s in range(1, n + 1) for c in (True, False)]
+    jobs = [(za, g, s, c, dur, turbulence) for za, g in cases for s in range(1, n + 1) for c in (True, False)]
     bar = Progress(len(jobs), "validate (turbulent runs)", enabled=progress, delay=0.0)
     results = []
     t0 = time.perf_counter()
@@ -224,16 +227,21 @@ def plot_distribution(runs: list, path) -> None:
 
 
 def main_validate(quick: bool, seeds: int, duration: float, out=None,
-                  intensity_scale: float = 1.0) -> int:
+                  intensity_scale: float = 1.0, exceedance_probability: float | None = None) -> int:
     if not (math.isfinite(intensity_scale) and intensity_scale > 0):
         raise ScenarioError(f"--intensity-scale must be a positive number, got {intensity_scale}")
-    runs: list = []
-    rows = validate(quick=quick, seeds=seeds, duration=duration, runs=runs,
-                    intensity_scale=intensity_scale)
-    table = print_table(rows)
+    turbulence = {}
     if intensity_scale != 1.0:
-        table = (f"turbulence intensity x {intensity_scale:g} (a sensitivity run: the bands are "
-                 f"for the configured intensity)\n") + table
+        turbulence["intensity_scale"] = intensity_scale
+    if exceedance_probability is not None:
+        turbulence["exceedance_probability"] = exceedance_probability
+    turbulent_case(turbulence=turbulence)  # a bad value is named before any run starts
+    runs: list = []
+    rows = validate(quick=quick, seeds=seeds, duration=duration, runs=runs, turbulence=turbulence)
+    table = print_table(rows)
+    if turbulence:
+        table = (f"turbulence {turbulence} (a sensitivity run: the bands are for the configured "
+                 f"turbulence)\n") + table
     print(table)
     if out is not None:
         import json

@@ -107,7 +107,7 @@ def _scenario_text(**replace):
 
 
 @pytest.mark.parametrize("case", ["zenith", "unknown_key", "nan", "missing_file", "broken_yaml",
-                                  "nan_override"])
+                                  "nan_override", "exceedance"])
 def test_bad_input_is_named_and_writes_nothing(tmp_path, case):
     out = tmp_path / "run.mcap"
     args = ["simulate"]
@@ -132,6 +132,11 @@ def test_bad_input_is_named_and_writes_nothing(tmp_path, case):
         f.write_text("/**:\n  ros__parameters:\n    name: [unclosed\n")
         args += [str(f)]
         expect = "not valid YAML"
+    elif case == "exceedance":
+        f = tmp_path / "s.yaml"
+        f.write_text(_scenario_text(**{"exceedance_probability: 1.0e-2": "exceedance_probability: 0.5"}))
+        args += [str(f)]
+        expect = "'wind.turbulence.exceedance_probability' must lie in [1e-6, 0.2]"
     else:
         args += ["triple_sphere", "--wind-speed", "nan"]
         expect = "'wind.speed' must be finite"

@@ -5,7 +5,8 @@ import pytest
 from scipy.signal import csd, welch
 
 from lar_sim.environment import MeanWind
-from lar_sim.turbulence import GustField, iec_coherence, mil_hdbk_1797, von_karman_psd
+from lar_sim.turbulence import (GustField, high_altitude_sigma, iec_coherence, mil_hdbk_1797,
+                                 von_karman_psd)
 
 WIND = MeanWind(10.0, 500.0, 0.19, np.array([-1.0, 0.0, 0.0]))  # 180 deg, Eq. 3.17
 
@@ -31,6 +32,26 @@ def test_mil_hdbk_1797_low_altitude_values():
     assert sigma[0, 0] == pytest.approx(1.0 / base ** 0.4)
     assert L[0, 0] == pytest.approx(0.3048 * 500 / base ** 1.2)
     assert L[0, 1] == pytest.approx(L[0, 0] / 2) and L[0, 2] == pytest.approx(0.3048 * 250)
+
+
+def test_mil_hdbk_1797_transition_to_the_exceedance_chart():
+    """1000-2000 ft: a linear blend of the low-altitude model at 1000 ft and the chart at 2000 ft
+    (Fig. 266: light, 10^-2, reads 6.9 ft/s at 1750 ft and 7.4 at 3750 ft, so 6.9625 at 2000 ft;
+    10^-1 reads 3.6 and 3.3, so 3.5625); all three components equal above 1000 ft."""
+    ft = 0.3048
+    z = np.array([1000.0, 1500.0, 2000.0, 2500.0]) * ft
+    light, _ = mil_hdbk_1797(z, w20=5.0, exceedance_probability=1e-2)
+    assert light[2] == pytest.approx([6.9625 * ft] * 3, rel=1e-9)
+    assert light[0] == pytest.approx([0.5] * 3, rel=1e-9)  # 0.1 W20; base = 1 at 1000 ft
+    assert light[1] == pytest.approx(0.5 * (light[0] + light[2]), rel=1e-9)
+    typical, _ = mil_hdbk_1797(z, w20=5.0, exceedance_probability=1e-1)
+    assert typical[2, 0] == pytest.approx(3.5625 * ft, rel=1e-9)
+    # Between chart columns: linear in log10(probability); rarer turbulence is stronger.
+    mid = high_altitude_sigma(2000.0, 10 ** -1.5)
+    assert mid == pytest.approx(0.5 * (3.5625 + 6.9625) * ft, rel=1e-9)
+    assert high_altitude_sigma(2000.0, 1e-5) > high_altitude_sigma(2000.0, 1e-3) > mid
+    with pytest.raises(ValueError, match="probability of exceedance"):
+        high_altitude_sigma(2000.0, 0.5)
 
 
 @pytest.fixture(scope="module")
