@@ -161,7 +161,7 @@ def cmd_validate(args) -> int:
     from .validate import main_validate
 
     return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale,
-                         args.exceedance_probability)
+                         args.exceedance_probability, args.zenith)
 
 
 def cmd_recover(args) -> int:
@@ -236,6 +236,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--duration", type=float, default=300.0)
     s.add_argument("--intensity-scale", type=float, default=1.0, metavar="X",
                    help="multiply the turbulence intensities (a sensitivity run)")
+    s.add_argument("--zenith", type=float, action="append", metavar="DEG",
+                   help="only the turbulent cases at this zenith (60 or 0; repeatable)")
     s.add_argument("--exceedance-probability", type=float, default=None, metavar="P",
                    help="MIL-HDBK-1797 probability of exceedance above 1000 ft instead of the "
                    "scenario's (a sensitivity run)")

@@ -66,6 +66,16 @@ def open_loop_drift(model, eq, duration):
     return float(np.max(np.hypot(e[:, 0], e[:, 1]))), float(np.max(np.abs(e[:, 2])))
 
 
+THESIS_GAINS = ((60.0, (4.0, 1.0, 1.0)), (0.0, (2.0, 5.0, 5.0)))  # Section 4.2.9: (k_d, k_p, k_i)
+
+
+def _check_zeniths(zeniths):
+    unknown = set(zeniths) - {za for za, _ in THESIS_GAINS}
+    if unknown:
+        raise ScenarioError(f"no turbulent reproduction at zenith {sorted(unknown)} deg: the thesis "
+                            f"gives gains at 60 and 0 only")
+
+
 def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None = None):
     """The default scenario with turbulence on, at a pointing and gains; ``turbulence`` overrides
     keys of wind.turbulence (a sensitivity run)."""
@@ -87,15 +97,16 @@ def _one(args):
         path = os.path.join(d, "run.mcap")
         res = sim_run(scn, duration, control=control, out=path, seed=seed, progress=False)
         s = summarize_run(load_run(path))
-    res.update({k: v for k, v in s.items() if k.startswith(("max_error", "response_per", "winch_power"))})
+    res.update({k: v for k, v in s.items() if k.startswith(("max_error", "response_per", "winch_power", "tension_"))})
     return res
 
 
 def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, workers: int = 2,
              progress: bool = True, runs: list | None = None,
-             turbulence: dict | None = None) -> list[Row]:
+             turbulence: dict | None = None, zeniths=None) -> list[Row]:
     """The reproduction rows; ``runs`` (a list) receives every turbulent run's summary;
-    ``turbulence`` overrides wind.turbulence keys in every turbulent run."""
+    ``turbulence`` overrides wind.turbulence keys in every turbulent run; ``zeniths`` keeps only
+    the turbulent cases at those zenith angles (60 and/or 0; default both, quick: 60)."""
     rows: list[Row] = []
     base = scenario_mod.load("triple_sphere")
     model = build(base)
@@ -130,7 +141,10 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
 
     n = 1 if quick else seeds
     dur = 60.0 if quick else duration
-    cases = [(60.0, (4.0, 1.0, 1.0))] if quick else [(60.0, (4.0, 1.0, 1.0)), (0.0, (2.0, 5.0, 5.0))]
+    cases = list(THESIS_GAINS[:1] if quick else THESIS_GAINS)
+    if zeniths:
+        _check_zeniths(zeniths)
+        cases = [(za, g) for za, g in THESIS_GAINS if za in zeniths]
     jobs = [(za, g, s, c, dur, turbulence) for za, g in cases for s in range(1, n + 1) for c in (True, False)]
     bar = Progress(len(jobs), "validate (turbulent runs)", enabled=progress, delay=0.0)
     results = []
@@ -148,7 +162,9 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     key_in = "max_error_in_focal_plane_after_ramp" if not quick else "max_error_in_focal_plane"
     key_out = "max_error_out_of_focal_plane_after_ramp" if not quick else "max_error_out_of_focal_plane"
     med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
-    if not quick:
+    c0 = [r for r in results if r["control"] and r["zenith"] == 0.0]
+    u0 = [r for r in results if not r["control"] and r["zenith"] == 0.0]
+    if not quick and ctrl:
         rows.append(Row(f"Sec. 4.2.9 controlled 60/0, in plane (median of {n} seeds, after the gain ramp)",
                         "0.28 m", med(ctrl, key_in), (0.14, 0.56), "m"))
         rows.append(Row(f"Sec. 4.2.9 controlled 60/0, out of plane (median of {n} seeds)", "0.23 m",
@@ -156,8 +172,7 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
         rows.append(Row("controlled / uncontrolled max error (in plane + out), 60/0, median", "< 1",
                         (med(ctrl, key_in) + med(ctrl, key_out)) / (med(unc, key_in) + med(unc, key_out)),
                         (0.0, 1.0)))
-        c0 = [r for r in results if r["control"] and r["zenith"] == 0.0]
-        u0 = [r for r in results if not r["control"] and r["zenith"] == 0.0]
+    if not quick and c0:
         # The thesis gives no triple-tether number at 0/0, only "similar magnitude" to the
         # six-tether 0.02 / 0.04 m: reported, and the ordering checked.
         rows.append(Row(f"Sec. 4.2.9 controlled 0/0 (k_d 2, k_p 5, k_i 5), in plane, median", "~0.02 m",
@@ -167,6 +182,7 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
         rows.append(Row("controlled / uncontrolled max error (in plane + out), 0/0, median", "< 1",
                         (med(c0, key_in) + med(c0, key_out)) / (med(u0, key_in) + med(u0, key_out)),
                         (0.0, 1.0)))
+    if not quick and ctrl:
         rows.append(Row("  60/0 uncontrolled, whole run: in plane / out of plane, median [m]", "",
                         f"{med(unc, 'max_error_in_focal_plane'):.3f} / "
                         f"{med(unc, 'max_error_out_of_focal_plane'):.3f}", None))
@@ -175,12 +191,17 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
                             "{:.3f}-{:.3f} / {:.3f}-{:.3f}".format(
                                 min(r[key_in] for r in rs), max(r[key_in] for r in rs),
                                 min(r[key_out] for r in rs), max(r[key_out] for r in rs)), None))
-    lo = med(unc, "response_per_gust_low")
-    hi = med(unc, "response_per_gust_high")
-    rows.append(Row("Nahon (1999) low-pass: response per gust, 0.3-1 Hz / 0.005-0.02 Hz", "<< 1",
-                    hi / lo if lo > 0 else math.nan, (0.0, 0.1)))
-    rows.append(Row("peak winch power, controlled 60/0 (Nahon et al. 2002: 50 kW)", "50 kW",
-                    max(r.get("winch_power_max", 0.0) for r in ctrl) / 1e3, None, "kW"))
+    if ctrl:
+        lo = med(unc, "response_per_gust_low")
+        hi = med(unc, "response_per_gust_high")
+        rows.append(Row("Nahon (1999) low-pass: response per gust, 0.3-1 Hz / 0.005-0.02 Hz", "<< 1",
+                        hi / lo if lo > 0 else math.nan, (0.0, 0.1)))
+        rows.append(Row("peak winch power, controlled 60/0 (Nahon et al. 2002: 50 kW)", "50 kW",
+                        max(r.get("winch_power_max", 0.0) for r in ctrl) / 1e3, None, "kW"))
+    for za, rs in ((60.0, ctrl), (0.0, c0)):
+        if rs:
+            rows.append(Row(f"  least tether tension, controlled {za:g}/0, over seeds [kN]", "",
+                            min(r.get("tension_min", math.nan) for r in rs) / 1e3, None, "kN"))
     return rows
 
 
@@ -227,7 +248,8 @@ def plot_distribution(runs: list, path) -> None:
 
 
 def main_validate(quick: bool, seeds: int, duration: float, out=None,
-                  intensity_scale: float = 1.0, exceedance_probability: float | None = None) -> int:
+                  intensity_scale: float = 1.0, exceedance_probability: float | None = None,
+                  zeniths=None) -> int:
     if not (math.isfinite(intensity_scale) and intensity_scale > 0):
         raise ScenarioError(f"--intensity-scale must be a positive number, got {intensity_scale}")
     turbulence = {}
@@ -236,8 +258,10 @@ def main_validate(quick: bool, seeds: int, duration: float, out=None,
     if exceedance_probability is not None:
         turbulence["exceedance_probability"] = exceedance_probability
     turbulent_case(turbulence=turbulence)  # a bad value is named before any run starts
+    _check_zeniths(zeniths or ())
     runs: list = []
-    rows = validate(quick=quick, seeds=seeds, duration=duration, runs=runs, turbulence=turbulence)
+    rows = validate(quick=quick, seeds=seeds, duration=duration, runs=runs, turbulence=turbulence,
+                    zeniths=zeniths)
     table = print_table(rows)
     if turbulence:
         table = (f"turbulence {turbulence} (a sensitivity run: the bands are for the configured "

@@ -34,6 +34,18 @@ def test_statics_json_contract():
     assert out["residual_force"] <= 1e-6
 
 
+@pytest.mark.parametrize("args,expect", [
+    (("--zenith", "30"), "no turbulent reproduction at zenith [30.0] deg"),
+    (("--exceedance-probability", "0.5"), "'wind.turbulence.exceedance_probability' must lie in"),
+])
+def test_validate_names_a_bad_request_before_running(tmp_path, args, expect):
+    """A case or a turbulence the validation cannot run is refused at once, nothing written."""
+    out = tmp_path / "v"
+    p = run_cli("validate", *args, "--out", str(out), check=False)
+    assert p.returncode != 0 and expect in p.stderr and "Traceback" not in p.stderr
+    assert not out.exists()
+
+
 def test_stability_exit_code_says_whether_a_mode_grows():
     """`lar-sim stability` exits 0 for the loop lar_sim runs at 60/0 with the thesis' gains and
     1 (naming the growing mode) when the rate term differences the distance."""
