@@ -46,7 +46,7 @@
       # 2000 ft they come from the handbook's probability-of-exceedance chart, blended linearly in
       # between (the payload, 500 m, is at 1640 ft). 1e-2 is the chart's "light" curve, the
       # mildest named severity and the usual default (e.g. MATLAB's turbulence blocks): sigma_u
-      # ~ 1.5 m/s at the payload, 2.1 m/s at the aerostat; 0.43 m/s below 1000 ft.
+      # ~ 1.5 m/s at the payload, 2.1 m/s at the aerostat; sigma_w = 0.43 m/s below 1000 ft.
       turbulence:
         enabled: false           # off for the statics/dynamics match of Section 3.4
         exceedance_probability: 1.0e-2  # MIL-HDBK-1797 Fig. 266 column above 1000 ft: "light"
