@@ -78,7 +78,7 @@ def high_altitude_sigma(h_ft, probability: float) -> np.ndarray:
     return FT * np.interp(h, HIGH_ALTITUDE_FT, column)
 
 
-def mil_hdbk_1797(z: np.ndarray, w20: float, exceedance_probability: float = 1e-1,
+def mil_hdbk_1797(z: np.ndarray, w20: float, exceedance_probability: float = 1e-2,
                   intensity_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(sigma (n, 3), L (n, 3)) of u, v, w at altitudes z [m] (see module docstring)."""
     h = np.clip(np.asarray(z, dtype=float) / FT, 10.0, None)  # ft
@@ -120,7 +120,7 @@ class GustField:
 
     def __init__(self, stations: np.ndarray, mean_wind, duration: float, seed: int,
                  sample_rate: float = 20.0, intensity_scale: float = 1.0,
-                 exceedance_probability: float = 1e-1, decay: float = 12.0,
+                 exceedance_probability: float = 1e-2, decay: float = 12.0,
                  coherence_length: float = 340.2, convection_height: float | None = None):
         stations = np.atleast_2d(np.asarray(stations, dtype=float))
         self.stations = stations
@@ -200,5 +200,6 @@ def wind_for(model, positions: np.ndarray, duration: float, seed: int):
         return WindField(model.mean_wind)
     gusts = GustField(stations_of(model, positions), model.mean_wind, duration, seed,
                       sample_rate=tb.sample_rate, intensity_scale=tb.intensity_scale,
-                      exceedance_probability=tb.exceedance_probability, decay=tb.coherence_decay, coherence_length=tb.coherence_length)
+                      exceedance_probability=tb.exceedance_probability,
+                      decay=tb.coherence_decay, coherence_length=tb.coherence_length)
     return WindField(model.mean_wind, gusts)

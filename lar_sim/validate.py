@@ -107,6 +107,8 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     """The reproduction rows; ``runs`` (a list) receives every turbulent run's summary;
     ``turbulence`` overrides wind.turbulence keys in every turbulent run; ``zeniths`` keeps only
     the turbulent cases at those zenith angles (60 and/or 0; default both, quick: 60)."""
+    _check_zeniths(zeniths or ())
+    turbulent_case(turbulence=turbulence)  # a bad case or turbulence is named before any work
     rows: list[Row] = []
     base = scenario_mod.load("triple_sphere")
     model = build(base)
@@ -143,7 +145,6 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     dur = 60.0 if quick else duration
     cases = list(THESIS_GAINS[:1] if quick else THESIS_GAINS)
     if zeniths:
-        _check_zeniths(zeniths)
         cases = [(za, g) for za, g in THESIS_GAINS if za in zeniths]
     jobs = [(za, g, s, c, dur, turbulence) for za, g in cases for s in range(1, n + 1) for c in (True, False)]
     bar = Progress(len(jobs), "validate (turbulent runs)", enabled=progress, delay=0.0)
@@ -172,6 +173,14 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
         rows.append(Row("controlled / uncontrolled max error (in plane + out), 60/0, median", "< 1",
                         (med(ctrl, key_in) + med(ctrl, key_out)) / (med(unc, key_in) + med(unc, key_out)),
                         (0.0, 1.0)))
+        rows.append(Row("  60/0 uncontrolled, whole run: in plane / out of plane, median [m]", "",
+                        f"{med(unc, 'max_error_in_focal_plane'):.3f} / "
+                        f"{med(unc, 'max_error_out_of_focal_plane'):.3f}", None))
+        for label, rs in (("controlled", ctrl), ("uncontrolled", unc)):
+            rows.append(Row(f"  60/0 {label}: in plane / out of plane, seed range [m]", "",
+                            "{:.3f}-{:.3f} / {:.3f}-{:.3f}".format(
+                                min(r[key_in] for r in rs), max(r[key_in] for r in rs),
+                                min(r[key_out] for r in rs), max(r[key_out] for r in rs)), None))
     if not quick and c0:
         # The thesis gives no triple-tether number at 0/0, only "similar magnitude" to the
         # six-tether 0.02 / 0.04 m: reported, and the ordering checked.
@@ -182,15 +191,6 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
         rows.append(Row("controlled / uncontrolled max error (in plane + out), 0/0, median", "< 1",
                         (med(c0, key_in) + med(c0, key_out)) / (med(u0, key_in) + med(u0, key_out)),
                         (0.0, 1.0)))
-    if not quick and ctrl:
-        rows.append(Row("  60/0 uncontrolled, whole run: in plane / out of plane, median [m]", "",
-                        f"{med(unc, 'max_error_in_focal_plane'):.3f} / "
-                        f"{med(unc, 'max_error_out_of_focal_plane'):.3f}", None))
-        for label, rs in (("controlled", ctrl), ("uncontrolled", unc)):
-            rows.append(Row(f"  60/0 {label}: in plane / out of plane, seed range [m]", "",
-                            "{:.3f}-{:.3f} / {:.3f}-{:.3f}".format(
-                                min(r[key_in] for r in rs), max(r[key_in] for r in rs),
-                                min(r[key_out] for r in rs), max(r[key_out] for r in rs)), None))
     if ctrl:
         lo = med(unc, "response_per_gust_low")
         hi = med(unc, "response_per_gust_high")
@@ -201,7 +201,7 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     for za, rs in ((60.0, ctrl), (0.0, c0)):
         if rs:
             rows.append(Row(f"  least tether tension, controlled {za:g}/0, over seeds [kN]", "",
-                            min(r.get("tension_min", math.nan) for r in rs) / 1e3, None, "kN"))
+                            min(r["tension_min"] for r in rs) / 1e3, None, "kN"))
     return rows
 
 
@@ -257,8 +257,6 @@ def main_validate(quick: bool, seeds: int, duration: float, out=None,
         turbulence["intensity_scale"] = intensity_scale
     if exceedance_probability is not None:
         turbulence["exceedance_probability"] = exceedance_probability
-    turbulent_case(turbulence=turbulence)  # a bad value is named before any run starts
-    _check_zeniths(zeniths or ())
     runs: list = []
     rows = validate(quick=quick, seeds=seeds, duration=duration, runs=runs, turbulence=turbulence,
                     zeniths=zeniths)
