@@ -147,6 +147,10 @@
       max_iterations: 200
       refine: true               # then solve the dynamic model's own equilibrium (beyond the thesis)
       refine_force_tolerance: 1.0e-6  # [N] largest net force on any node after refining
+      # An equilibrium whose tethers stretch more than this is refused: the cables are linear
+      # elastic (Eq. 3.1, 4.3), and aramid/LCP fibre ropes break at about 3.5 % strain. The
+      # Table 3.3 cases reach 0.8-1.2 %.
+      max_strain: 0.03
 
     recording:
       rate: 50.0                 # [Hz] state topics in the log

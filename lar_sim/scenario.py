@@ -157,6 +157,7 @@ class Statics:
     max_iterations: int
     refine: bool  # solve the dynamic model's own equilibrium afterwards
     refine_force_tolerance: float  # [N]
+    max_strain: float  # largest tether strain an equilibrium may have [-]
 
 
 @dataclass(frozen=True)
@@ -272,69 +273,195 @@ def _build(cls, data, prefix: str, source_text: str = ""):
     return obj
 
 
-def _positive(obj, prefix, *names, allow_zero=False):
-    for n in names:
-        v = getattr(obj, n)
-        if v < 0 or (v == 0 and not allow_zero):
-            raise ScenarioError(f"'{prefix}{n}' must be {'>= 0' if allow_zero else '> 0'}, got {v}")
+@dataclass(frozen=True)
+class Range:
+    """Allowed interval of one scenario value, and why (the schema's physical check)."""
+
+    lo: float
+    hi: float
+    reason: str
+    lo_open: bool = False  # True: lo itself is not allowed
+    hi_open: bool = False
+
+    def admits(self, v: float) -> bool:
+        return ((v > self.lo if self.lo_open else v >= self.lo)
+                and (v < self.hi if self.hi_open else v <= self.hi))
+
+    def text(self) -> str:
+        return (f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}")
+
+
+_INF = math.inf
+_CABLE = {
+    "diameter": Range(0, 1.0, "a tether or leash is a cable, not a beam: 0 < d <= 1 m", lo_open=True),
+    "youngs_modulus": Range(1e8, 1e12, "between soft polymers and steel (Table 3.2: 16.67 GPa)"),
+    "density": Range(100, 20000, "solid materials lie between foams and tungsten (Table 3.2: 840)"),
+    "normal_drag_coefficient": Range(0, 3, "cylinder drag in cross-flow is 0.3-1.2 (Table 3.2: 1.2)"),
+    "added_mass_coefficient": Range(0, 3, "potential-flow cylinder: 1"),
+    "damping_coefficient": Range(0, 1e7, "C_v of Eq. 4.3 (10 000 N s/m); far above it the RK4 step "
+                                 "limit -2 C_v/m collapses"),
+    "segments": Range(1, 200, "lumped masses per cable (Section 3.1.3: 10); more costs O(n) per step"),
+}
+_BODY = {
+    "mass": Range(0, 1e6, "a body has mass", lo_open=True),
+    "diameter": Range(0, 200, "a sphere of up to 200 m", lo_open=True),
+    "drag_coefficient": Range(0, 3, "bluff-body drag coefficients are below 2"),
+    "added_mass_coefficient": Range(0, 3, "potential-flow sphere: 0.5"),
+}
+RANGES: dict[str, Range] = {
+    "seed": Range(0, 2 ** 63 - 1, "numpy seeds the gusts from a non-negative integer"),
+    "duration": Range(0, 86400, "0 means the command's default; at most a day of gusts is "
+                      "precomputed in memory"),
+    "geometry.focal_radius": Range(0, 5000, "R of Section 3.1 (500 m); the aerostat must stay in "
+                                   "the troposphere of ISO 2533", lo_open=True),
+    "geometry.winch_radius": Range(0, 20000, "winch circle radius (1200 m)", lo_open=True),
+    "geometry.winch_height": Range(-1000, 1000, "winches near the ground, far below the CP"),
+    "pointing.zenith_deg": Range(0, 90, "zenith angle of the CP above the horizon", hi_open=True),
+    "pointing.azimuth_deg": Range(-360, 360, "an azimuth in degrees"),
+    "pointing.max_zenith_deg": Range(0, 90, "the CP must stay above the horizon", lo_open=True,
+                                     hi_open=True),
+    "pointing.slew_rate_deg_s": Range(0, 10, "10 deg/s is 87 m/s of CP speed at R = 500 m",
+                                      lo_open=True),
+    "pointing.slew_acceleration_deg_s2": Range(0, 10, "as the slew rate", lo_open=True),
+    "pointing.setpoint_rate": Range(0, 1000, "path publication rate", lo_open=True),
+    "atmosphere.sea_level_density": Range(0.5, 2.0, "Earth's sea-level air (ISO 2533: 1.225 kg/m^3)"),
+    "atmosphere.sea_level_temperature": Range(180, 340, "Earth's sea-level temperatures (ISO 2533: "
+                                              "288.15 K)"),
+    "atmosphere.lapse_rate": Range(0, 0.0098, "the troposphere's lapse rate (ISO 2533: 0.0065 K/m); "
+                                   "0 divides by zero in the density exponent g/(R L), above the dry "
+                                   "adiabatic 0.0098 K/m the air is unstable", lo_open=True),
+    "atmosphere.gravity": Range(9.7, 9.9, "Earth's surface gravity (9.78-9.83 m/s^2)"),
+    "wind.speed": Range(0, 50, "U_g of Eq. 3.17 (10 m/s); an aerostat is not flown in storms"),
+    "wind.gradient_height": Range(10, 2000, "z_g of Eq. 3.17 (500 m); 0 divides by zero",
+                                  lo_open=False),
+    "wind.exponent": Range(0, 1, "Eq. 3.17's power law (0.19): wind grows with height, 0.1-0.4 "
+                           "over real terrain"),
+    "wind.direction_deg": Range(-360, 360, "a wind angle in degrees"),
+    "wind.turbulence.exceedance_probability": Range(1e-6, 0.2, "the range of MIL-HDBK-1797 "
+                                                    "Fig. 266"),
+    "wind.turbulence.intensity_scale": Range(0, 10, "multiplies the MIL-HDBK-1797 intensities",
+                                             lo_open=True),
+    "wind.turbulence.sample_rate": Range(1, 200, "gust series rate; Nyquist must exceed the 1 Hz "
+                                         "band that matters"),
+    "wind.turbulence.coherence_decay": Range(0, 100, "IEC 61400-1: 12", lo_open=True),
+    "wind.turbulence.coherence_length": Range(0, 1e5, "IEC 61400-1: 340.2 m", lo_open=True),
+    **{f"tether.{k}": r for k, r in _CABLE.items()},
+    **{f"leash.{k}": r for k, r in _CABLE.items()},
+    "leash.length": Range(0, 2000, "Table 3.2: 100 m", lo_open=True),
+    **{f"aerostat.{k}": r for k, r in _BODY.items()},
+    **{f"payload.{k}": r for k, r in _BODY.items()},
+    "aerostat.buoyancy": Range(0, 1e7, "lift of the helium (Table 3.1: 40 870 N)", lo_open=True),
+    "aerostat.buoyancy_reference_altitude": Range(0, 11000, "inside ISO 2533's troposphere"),
+    "integrator.time_step": Range(0, 1, "0 = from the RK4 stability limit; a fixed step is checked "
+                                  "against that limit at start"),
+    "integrator.stability_safety": Range(0, 1, "a fraction of the RK4 limit", lo_open=True),
+    "integrator.remesh_min_ratio": Range(0, 1, "below 1", lo_open=True, hi_open=True),
+    "integrator.remesh_max_ratio": Range(1, 100, "above 1", lo_open=True),
+    "winch.max_rate": Range(0, 50, "reel speed of a winch (5 m/s)", lo_open=True),
+    "winch.max_acceleration": Range(0, 1000, "reel acceleration (50 m/s^2)", lo_open=True),
+    "winch.min_length": Range(0, 1e5, "total unstretched length", lo_open=True),
+    "winch.max_length": Range(0, 1e5, "total unstretched length", lo_open=True),
+    "winch.command_timeout": Range(0, 3600, "silence before a winch holds", lo_open=True),
+    "controller.period": Range(1e-4, 1, "controller sampling period (10 ms)"),
+    "controller.kd": Range(0, 1e4, "Eq. 4.6 gains are >= 0: a negative gain is positive feedback"),
+    "controller.kp": Range(0, 1e4, "Eq. 4.6 gains are >= 0: a negative gain is positive feedback"),
+    "controller.ki": Range(0, 1e4, "Eq. 4.6 gains are >= 0: a negative gain is positive feedback"),
+    "controller.start_delay": Range(0, 1e5, "seconds before the gains ramp (Section 4.3.3)"),
+    "controller.gain_ramp_time": Range(0, 1e5, "seconds of the gain ramp (Section 4.3.3)"),
+    "controller.setpoint_horizon": Range(0, 60, "seconds of setpoint extrapolation", lo_open=True),
+    "statics.force_tolerance": Range(0, 1e4, "epsilon_f of Eq. 3.13 (1.5 N)", lo_open=True),
+    "statics.relaxed_force_tolerance": Range(0, 1e4, "Eq. 3.13's relaxed tolerance (5 N)",
+                                             lo_open=True),
+    "statics.relax_after_iterations": Range(1, 1e5, "iterations before relaxing"),
+    "statics.position_tolerance": Range(0, 10, "epsilon_p of Eq. 3.8 (1 mm)", lo_open=True),
+    "statics.alpha": Range(0, 1, "Eq. 3.11's step fraction", lo_open=True),
+    "statics.max_iterations": Range(1, 1e5, "Fitzsimmons iterations"),
+    "statics.refine_force_tolerance": Range(0, 1e3, "largest net node force after refining",
+                                            lo_open=True),
+    "statics.max_strain": Range(0, 0.1, "the cable model is linear elastic (Eq. 3.1, 4.3)",
+                                lo_open=True),
+    "recording.rate": Range(0, 1000, "state topics [Hz]; at most one sample per control period",
+                            lo_open=True),
+    "recording.marker_rate": Range(0, 1000, "markers [Hz]", lo_open=True),
+}
+CHOICES: dict[str, tuple] = {
+    "atmosphere.model": ("isa", "constant"),
+    "integrator.method": ("rk4",),
+    "controller.law": ("pid", "scheduled"),
+}
 
 
 def _validate(obj, prefix):
-    if isinstance(obj, Cable):
-        _positive(obj, prefix, "diameter", "youngs_modulus", "density", "segments")
-        _positive(obj, prefix, "normal_drag_coefficient", "added_mass_coefficient",
-                  "damping_coefficient", allow_zero=True)
-        if isinstance(obj, Leash):
-            _positive(obj, prefix, "length")
-    elif isinstance(obj, Sphere):
-        _positive(obj, prefix, "mass", "diameter")
-        _positive(obj, prefix, "drag_coefficient", "added_mass_coefficient", allow_zero=True)
-    elif isinstance(obj, Geometry):
-        _positive(obj, prefix, "focal_radius", "winch_radius")
-        if len(obj.winch_azimuths_deg) < 3:
-            raise ScenarioError(f"'{prefix}winch_azimuths_deg' needs at least 3 winches")
-    elif isinstance(obj, Atmosphere):
-        if obj.model not in ("isa", "constant"):
-            raise ScenarioError(f"'{prefix}model' must be 'isa' or 'constant', got {obj.model!r}")
-        _positive(obj, prefix, "sea_level_density", "sea_level_temperature", "gravity")
-    elif isinstance(obj, Integrator):
-        if obj.method != "rk4":
-            raise ScenarioError(f"'{prefix}method' must be 'rk4', got {obj.method!r}")
-        _positive(obj, prefix, "time_step", allow_zero=True)
-        if not 0 < obj.stability_safety <= 1:
-            raise ScenarioError(f"'{prefix}stability_safety' must be in (0, 1]")
-        if not 0 < obj.remesh_min_ratio < 1 < obj.remesh_max_ratio:
-            raise ScenarioError(f"'{prefix}remesh_min_ratio' and 'remesh_max_ratio' must satisfy "
-                                f"0 < min < 1 < max, got {obj.remesh_min_ratio}, {obj.remesh_max_ratio}")
-    elif isinstance(obj, Controller):
-        if obj.law not in ("pid", "scheduled"):
-            raise ScenarioError(f"'{prefix}law' must be 'pid' or 'scheduled', got {obj.law!r}")
-        _positive(obj, prefix, "period", "setpoint_horizon")
-        _positive(obj, prefix, "start_delay", "gain_ramp_time", allow_zero=True)
-    elif isinstance(obj, Winch):
-        _positive(obj, prefix, "max_rate", "max_acceleration", "min_length",
-                  "max_length", "command_timeout")
-        if obj.max_length <= obj.min_length:
-            raise ScenarioError(f"'{prefix}max_length' must exceed '{prefix}min_length'")
-    elif isinstance(obj, Statics):
-        _positive(obj, prefix, "force_tolerance", "relaxed_force_tolerance",
-                  "position_tolerance", "max_iterations", "refine_force_tolerance")
-        if not 0 < obj.alpha <= 1:
-            raise ScenarioError(f"'{prefix}alpha' must be in (0, 1]")
-    elif isinstance(obj, Turbulence):
-        _positive(obj, prefix, "intensity_scale", "sample_rate", "coherence_decay",
-                  "coherence_length")
-        if not 1e-6 <= obj.exceedance_probability <= 0.2:
-            raise ScenarioError(f"'{prefix}exceedance_probability' must lie in [1e-6, 0.2] (the "
-                                f"range of MIL-HDBK-1797 Fig. 266), got {obj.exceedance_probability}")
-    elif isinstance(obj, Recording):
-        _positive(obj, prefix, "rate", "marker_rate")
+    """Every value of a block against RANGES and CHOICES, then the checks across values."""
+    for f in dataclasses.fields(obj):
+        path = prefix + f.name
+        v = getattr(obj, f.name)
+        if path in CHOICES and v not in CHOICES[path]:
+            raise ScenarioError(f"'{path}' must be one of {', '.join(map(repr, CHOICES[path]))}, "
+                                f"got {v!r}")
+        r = RANGES.get(path)
+        if r is not None and not isinstance(v, bool) and isinstance(v, (int, float)) and not r.admits(v):
+            raise ScenarioError(f"'{path}' = {v!r} is outside {r.text()}: {r.reason}")
+    if isinstance(obj, Geometry):
+        _check_winch_layout(obj, prefix)
     elif isinstance(obj, Pointing):
-        if not 0 < obj.max_zenith_deg < 90:
-            raise ScenarioError(f"'{prefix}max_zenith_deg' must be in (0, 90)")
-        _positive(obj, prefix, "slew_rate_deg_s", "slew_acceleration_deg_s2", "setpoint_rate")
+        if obj.zenith_deg > obj.max_zenith_deg:
+            raise ScenarioError(f"'{prefix}zenith_deg': zenith angle {obj.zenith_deg} deg is outside "
+                                f"the workspace [0, {obj.max_zenith_deg}] deg "
+                                f"('{prefix}max_zenith_deg')")
+    elif isinstance(obj, Winch):
+        if obj.max_length <= obj.min_length:
+            raise ScenarioError(f"'{prefix}max_length' ({obj.max_length}) must exceed "
+                                f"'{prefix}min_length' ({obj.min_length})")
+    elif isinstance(obj, Statics):
+        if obj.relaxed_force_tolerance < obj.force_tolerance:
+            raise ScenarioError(f"'{prefix}relaxed_force_tolerance' must be >= "
+                                f"'{prefix}force_tolerance'")
     elif isinstance(obj, Scenario):
-        _positive(obj, prefix, "duration", allow_zero=True)
+        _check_across(obj)
+
+
+def _check_winch_layout(g: Geometry, prefix: str) -> None:
+    """The winches must surround the reflector: no two at one azimuth, no gap of 180 deg or more
+    (otherwise the tethers cannot pull the CP back toward the open side, and the 3 x 3 balance
+    of Eq. 3.3 is singular)."""
+    path = prefix + "winch_azimuths_deg"
+    if not 3 <= len(g.winch_azimuths_deg) <= 24:
+        raise ScenarioError(f"'{path}' needs 3 to 24 winches, got {len(g.winch_azimuths_deg)}")
+    for a in g.winch_azimuths_deg:
+        if not -360 <= a <= 360:
+            raise ScenarioError(f"'{path}': azimuth {a} is outside [-360, 360] deg")
+    az = sorted(a % 360.0 for a in g.winch_azimuths_deg)
+    gaps = [b - a for a, b in zip(az, az[1:])] + [az[0] + 360.0 - az[-1]]
+    if min(gaps) < 1.0:
+        raise ScenarioError(f"'{path}': two winches stand at the same azimuth "
+                            f"({list(g.winch_azimuths_deg)}); they must be at least 1 deg apart")
+    if max(gaps) >= 180.0:
+        raise ScenarioError(f"'{path}': the winches leave a gap of {max(gaps):g} deg "
+                            f"({list(g.winch_azimuths_deg)}); they must surround the reflector "
+                            "(every gap below 180 deg) to hold the CP")
+
+
+def _check_across(s: Scenario) -> None:
+    """Checks between blocks that need no equilibrium (those that do are in Simulation)."""
+    top = s.geometry.focal_radius + s.leash.length + s.aerostat.diameter
+    if s.atmosphere.model == "isa" and top >= 11000.0:
+        raise ScenarioError(f"the aerostat would fly at {top:.0f} m, above ISO 2533's troposphere "
+                            "(11 000 m): lower 'geometry.focal_radius' or 'leash.length'")
+    if s.geometry.winch_radius <= 0.2 * s.geometry.focal_radius:
+        raise ScenarioError("'geometry.winch_radius' must exceed 0.2 x 'geometry.focal_radius': "
+                            "near-vertical tethers cannot hold the CP sideways")
+    if s.recording.rate * s.controller.period > 1.0 + 1e-9:
+        raise ScenarioError(f"'recording.rate' ({s.recording.rate} Hz) exceeds the control rate "
+                            f"1/'controller.period' ({1 / s.controller.period:g} Hz): the state is "
+                            "sampled once per period")
+    if s.recording.marker_rate * s.controller.period > 1.0 + 1e-9:
+        raise ScenarioError(f"'recording.marker_rate' ({s.recording.marker_rate} Hz) exceeds the "
+                            f"control rate ({1 / s.controller.period:g} Hz)")
+    if s.integrator.time_step > s.controller.period:
+        raise ScenarioError(f"'integrator.time_step' ({s.integrator.time_step} s) exceeds "
+                            f"'controller.period' ({s.controller.period} s): a control period "
+                            "holds whole steps")
 
 
 def config_dir() -> Path:
@@ -361,12 +488,35 @@ def resolve_path(name: str | os.PathLike) -> Path:
                         f"and in {config_dir()})")
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a key given twice in one mapping (plain YAML keeps the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"unhashable key {key!r}", key_node.start_mark) from None
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key '{key}' is given twice (lines {seen[key] + 1} and "
+                    f"{key_node.start_mark.line + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
 def parameters_from_yaml(text: str, where: str = "<string>", node_name: str | None = None) -> dict:
     """The ``ros__parameters`` mapping of a ROS 2 parameter file (``/**`` merged with node's)."""
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{where}: not valid YAML: {exc}") from None
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ScenarioError(f"{where}: not valid YAML: {problem}{at}") from None
     if not isinstance(doc, dict):
         raise ScenarioError(f"{where}: a ROS 2 parameter file must be a mapping of node names")
     params: dict = {}

@@ -16,12 +16,23 @@ import numpy as np
 
 from . import dynamics
 from .environment import WindField
-from .errors import SimulationError
+from .errors import ScenarioError, SimulationError
 from .geometry import cp_error, focal_plane_basis, pointing_of
 from .integrators import rk4_step, stable_step, step_for_period
 from .model import SystemModel
 from .scenario import Winch as WinchConfig
 from .statics import Equilibrium
+
+
+def check_winch_range(cfg: WinchConfig, totals: np.ndarray) -> None:
+    """The equilibrium's tether lengths must lie inside the winches' command range, or the
+    controllers could not even hold the start."""
+    for i, L in enumerate(totals):
+        if not cfg.min_length <= L <= cfg.max_length:
+            raise ScenarioError(
+                f"tether {i + 1} needs {L:.1f} m at this pointing, outside the winch range "
+                f"['winch.min_length', 'winch.max_length'] = [{cfg.min_length:g}, "
+                f"{cfg.max_length:g}] m: widen the range")
 
 
 class Winches:
@@ -130,15 +141,22 @@ class Simulation:
         self._rate = np.zeros(model.n_segments)
         self.h_max = self.limiting_eigenvalue = None
         dt = scn.integrator.time_step if time_step is None else time_step
+        check_winch_range(scn.winch, self.winches.total)
+        inp = dynamics.make_inputs(model, start.positions, self.l0)
+        self.h_max, self.limiting_eigenvalue = stable_step(
+            lambda t, y: dynamics.rhs(model, t, y, inp, self.wind), 0.0, self.y)
         if dt <= 0:
-            inp = dynamics.make_inputs(model, start.positions, self.l0)
-            self.h_max, self.limiting_eigenvalue = stable_step(
-                lambda t, y: dynamics.rhs(model, t, y, inp, self.wind), 0.0, self.y)
             dt, self.steps_per_period = step_for_period(
                 self.h_max, scn.integrator.stability_safety, self.period)
         else:
             self.steps_per_period = max(1, round(self.period / dt))
             dt = self.period / self.steps_per_period
+            if dt > self.h_max:
+                raise ScenarioError(
+                    f"'integrator.time_step' {dt:.6g} s is above the RK4 stability limit "
+                    f"{self.h_max:.6g} s of this system (its stiffest mode, "
+                    f"{self.limiting_eigenvalue.real:.4g} 1/s): the run would diverge; use at most "
+                    f"{scn.integrator.stability_safety * self.h_max:.3g} s, or 0 to choose it")
         self.dt = dt
         self.rhs_evaluations = 0
 

@@ -449,7 +449,23 @@ def equilibrium(model: SystemModel, zenith_deg: float | None = None,
     cp = _pointing(model, zenith_deg, azimuth_deg)
     fz = fitzsimmons(model, cp, progress=progress)
     do_refine = model.scenario.statics.refine if refine_result is None else refine_result
-    return refine(model, fz) if do_refine else fz
+    eq = refine(model, fz) if do_refine else fz
+    check_strain(model, eq)
+    return eq
+
+
+def check_strain(model: SystemModel, eq: Equilibrium) -> None:
+    """Refuse an equilibrium beyond the linear-elastic cable (scenario statics.max_strain)."""
+    scn = model.scenario
+    ea = np.full(len(eq.segment_tension), scn.tether.axial_stiffness)
+    ea[np.asarray(model.leash_segments)] = scn.leash.axial_stiffness
+    strain = np.asarray(eq.segment_tension) / ea
+    k = int(np.argmax(strain))
+    if strain[k] > scn.statics.max_strain:
+        raise StaticsError(f"the equilibrium stretches a cable by {100 * strain[k]:.2f} % "
+                           f"(tension {eq.segment_tension[k]:.0f} N), beyond 'statics.max_strain' "
+                           f"({100 * scn.statics.max_strain:g} %): a stiffer or thicker cable, or "
+                           "less wind, is needed")
 
 
 def net_lift(model: SystemModel, altitude: float) -> float:
