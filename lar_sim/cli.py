@@ -6,11 +6,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
 from . import scenario as scenario_mod
-from .errors import LarSimError, ScenarioError
+from .errors import LarSimError, ScenarioError, UsageError
+from .outputs import check_output_file
 
 
 def _add_overrides(p: argparse.ArgumentParser) -> None:
@@ -100,11 +102,12 @@ def cmd_simulate(args) -> int:
     duration = scn.duration if args.duration is None else args.duration
     if not (math.isfinite(duration) and duration > 0):
         raise ScenarioError(f"--duration must be a positive number of seconds, got {duration}")
-    out = Path(args.out) if args.out else None
-    if out is not None and out.is_dir():
-        raise ScenarioError(f"--out '{out}' is a directory")
-    if out is not None and not out.parent.exists():
-        raise ScenarioError(f"--out '{out}': folder '{out.parent}' does not exist")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer (numpy seeds the gusts), got {args.seed}")
+    out = None
+    if args.out is not None:
+        out = check_output_file(args.out, inputs=[scenario_mod.resolve_path(args.scenario)],
+                                force=args.force)
     res = simulate(scn, duration, control=not args.no_control, out=out, seed=args.seed,
                    progress=not args.json)
     if args.json:
@@ -175,6 +178,8 @@ def cmd_recover(args) -> int:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lar-sim", description=(
         "Multi-tethered aerostat (LAR) simulator after Zhao (2004): statics, dynamics, logs."))
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback of an internal error")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("statics", help="equilibrium for a pointing (Fitzsimmons, then refined)")
@@ -200,6 +205,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--no-control", action="store_true", help="open loop: winches hold")
     s.add_argument("--seed", type=int, help="turbulence seed (default: scenario)")
     s.add_argument("--out", metavar="RUN.mcap", help="MCAP log to write")
+    s.add_argument("--force", action="store_true",
+                   help="overwrite --out even if it exists and is not an MCAP log")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("bench", help="real-time factor of the open-loop dynamics (vs MoorDyn)")
@@ -253,6 +260,9 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Exit status: 0 done; 1 an internal error (a bug: the traceback with --debug), or a
+    command's own negative verdict (stability, validate); 2 bad input, with one message naming
+    it; 130 interrupted; 141 the reader of our output went away (``| head``)."""
     args = parser().parse_args(argv)
     try:
         return args.func(args)
@@ -262,6 +272,17 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("lar-sim: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # Python flushes stdout again at exit: point it at /dev/null so that is silent too.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    except Exception as exc:  # noqa: BLE001 - the one place internal errors are reported
+        if args.debug:
+            raise
+        print(f"lar-sim: internal error: {type(exc).__name__}: {exc} (a bug in lar_sim; run "
+              f"again with --debug for the traceback and report it)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

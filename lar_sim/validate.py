@@ -33,7 +33,7 @@ from lar_control import GainSchedule
 
 from . import scenario as scenario_mod
 from . import statics
-from .errors import ScenarioError
+from .errors import ScenarioError, UsageError
 from .model import build
 from .run import Progress
 from .simulation import Simulation
@@ -247,11 +247,28 @@ def plot_distribution(runs: list, path) -> None:
     plt.close(fig)
 
 
+MIN_WINDOW = 30.0  # [s] shortest window after the gain ramp that a turbulent row is taken over
+
+
 def main_validate(quick: bool, seeds: int, duration: float, out=None,
                   intensity_scale: float = 1.0, exceedance_probability: float | None = None,
                   zeniths=None) -> int:
     if not (math.isfinite(intensity_scale) and intensity_scale > 0):
         raise ScenarioError(f"--intensity-scale must be a positive number, got {intensity_scale}")
+    if not quick:
+        if seeds < 1:
+            raise UsageError(f"--seeds must be at least 1 (the turbulent rows are medians over "
+                             f"seeds), got {seeds}")
+        c = turbulent_case().controller
+        t_ctrl = c.start_delay + c.gain_ramp_time
+        if not (math.isfinite(duration) and duration >= t_ctrl + MIN_WINDOW):
+            raise UsageError(f"--duration must be at least {t_ctrl + MIN_WINDOW:g} s: the errors are "
+                             f"taken after the gains' start delay and ramp ({t_ctrl:g} s), over at "
+                             f"least {MIN_WINDOW:g} s; got {duration}")
+    if out is not None:
+        from .outputs import check_output_dir
+
+        out = check_output_dir(out)
     turbulence = {}
     if intensity_scale != 1.0:
         turbulence["intensity_scale"] = intensity_scale

@@ -36,7 +36,7 @@ def test_statics_json_contract():
 
 @pytest.mark.parametrize("args,expect", [
     (("--zenith", "30"), "no turbulent reproduction at zenith [30.0] deg"),
-    (("--exceedance-probability", "0.5"), "'wind.turbulence.exceedance_probability' must lie in"),
+    (("--exceedance-probability", "0.5"), "'wind.turbulence.exceedance_probability' = 0.5 is outside [1e-06, 0.2]"),
 ])
 def test_validate_names_a_bad_request_before_running(tmp_path, args, expect):
     """A case or a turbulence the validation cannot run is refused at once, nothing written."""
@@ -148,7 +148,7 @@ def test_bad_input_is_named_and_writes_nothing(tmp_path, case):
         f = tmp_path / "s.yaml"
         f.write_text(_scenario_text(**{"exceedance_probability: 1.0e-2": "exceedance_probability: 0.5"}))
         args += [str(f)]
-        expect = "'wind.turbulence.exceedance_probability' must lie in [1e-6, 0.2]"
+        expect = "'wind.turbulence.exceedance_probability' = 0.5 is outside [1e-06, 0.2]"
     else:
         args += ["triple_sphere", "--wind-speed", "nan"]
         expect = "'wind.speed' must be finite"
