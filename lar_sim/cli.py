@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from . import scenario as scenario_mod
-from .errors import LarSimError, ScenarioError, UsageError
+from .errors import LarSimError, UsageError
 from .outputs import check_output_file
 
 
@@ -100,8 +100,10 @@ def cmd_simulate(args) -> int:
 
     scn = _load(args)
     duration = scn.duration if args.duration is None else args.duration
-    if not (math.isfinite(duration) and duration > 0):
-        raise ScenarioError(f"--duration must be a positive number of seconds, got {duration}")
+    limit = scenario_mod.RANGES["duration"].hi
+    if not (math.isfinite(duration) and 0 < duration <= limit):
+        raise UsageError(f"--duration must be a positive number of seconds up to {limit:g}, "
+                         f"got {duration}")
     if args.seed is not None and args.seed < 0:
         raise UsageError(f"--seed must be a non-negative integer (numpy seeds the gusts), got {args.seed}")
     out = None
@@ -149,6 +151,14 @@ def cmd_bench_realtime(args) -> int:
               f"{res['periods']} control periods, real-time factor {res['real_time_factor']:.3f}, "
               f"state published at {res['publish_rate_hz']:.1f} Hz")
     return 0
+
+
+def cmd_soak(args) -> int:
+    from .soak import soak, text
+
+    res = soak(args.scenario, args.minutes, args.out, zenith=args.zenith, domain=args.domain)
+    print(json.dumps(res) if args.json else text(res))
+    return 0 if res["ok"] else 1
 
 
 def cmd_report(args) -> int:
@@ -231,6 +241,16 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--minutes", type=float, default=10.0)
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench_realtime)
+
+    s = sub.add_parser("soak", help="a long lockstep bring-up with turbulence and control: memory "
+                       "of every process, messages lost, figures vs the headless run")
+    s.add_argument("scenario", nargs="?", default="triple_sphere")
+    s.add_argument("--minutes", type=float, default=60.0, help="simulated minutes")
+    s.add_argument("--zenith", type=float, default=60.0, metavar="DEG")
+    s.add_argument("--domain", type=int, help="ROS_DOMAIN_ID for the graph (default: the environment's)")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_soak)
 
     s = sub.add_parser("report", help="thesis-style PNG figures and a summary of a log")
     s.add_argument("log")

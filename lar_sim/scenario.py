@@ -401,7 +401,7 @@ def _validate(obj, prefix):
                                 f"got {v!r}")
         r = RANGES.get(path)
         if r is not None and not isinstance(v, bool) and isinstance(v, (int, float)) and not r.admits(v):
-            raise ScenarioError(f"'{path}' = {v!r} is outside {r.text()}: {r.reason}")
+            raise ScenarioError(f"'{path}' = {v:g} is outside {r.text()}: {r.reason}")
     if isinstance(obj, Geometry):
         _check_winch_layout(obj, prefix)
     elif isinstance(obj, Pointing):
@@ -538,9 +538,12 @@ NODE_ONLY_KEYS = ("clock", "node")
 def load(name: str | os.PathLike) -> Scenario:
     path = resolve_path(name)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(f"cannot read scenario '{path}': {exc}") from None
+        raise ScenarioError(f"cannot read scenario '{path}': {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"scenario '{path}' is not a text (UTF-8) file: a scenario is a ROS 2 "
+                            "parameter file in YAML") from None
     return loads(text, where=str(path))
 
 
