@@ -144,9 +144,7 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
                 rtf = meas.t / max(time.perf_counter() - wall, 1e-9)
                 status = status_list(meas, rtf, sim.winches.rejected, reasons)
             emitter.emit(meas, k, final=(k == n_periods), status=status)
-            if k == n_periods:
-                break
-            if controllers:
+            if controllers:  # they answer the final measurement too, as the nodes do
                 t_ctrl = msgs.stamp_to_time(msgs.stamp(meas.t))  # as a node reads it
                 for i, c in enumerate(controllers):
                     cmd = c.update(t_ctrl, meas.top_positions[i], sim.cp_desired,
@@ -155,6 +153,8 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
                     reason = sim.winches.command(i, cmd, meas.t)
                     if reason:
                         reasons.append(reason)
+            if k == n_periods:
+                break
             sim.advance(expect_commands=bool(controllers))
             bar.update(k + 1, f"t={sim.t:7.2f} s")
     finally:
