@@ -22,7 +22,7 @@ setup(
     extras_require={
         "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
         "report": ["matplotlib"],
-        "test": ["pytest"],
+        "test": ["pytest", "hypothesis"],
     },
     zip_safe=True,
     maintainer="lar_sim developers",
