@@ -26,7 +26,15 @@ import yaml
 
 from . import scenario as scenario_mod
 from .errors import UsageError
+from .mcap_log import open_reader, read_messages
 from .outputs import check_output_dir, output_dir
+
+try:  # imported here: a soak outlives edits of the tree it was started from
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+except ImportError:  # pragma: no cover - the report extra is not installed
+    plt = None
 
 RSS_GROWTH_LIMIT = 0.10  # a process whose RSS grows by more than this fraction once warm leaks
 
@@ -79,8 +87,6 @@ def _rss_kib(pid: int) -> int | None:
 
 
 def _counts(path: Path) -> Counter:
-    from .mcap_log import open_reader
-
     f, reader = open_reader(path)
     with f:
         s = reader.get_summary()
@@ -89,8 +95,6 @@ def _counts(path: Path) -> Counter:
 
 
 def _cp_errors(path: Path) -> dict:
-    from .mcap_log import read_messages
-
     # Keyed by the message's own stamp (sim time of the state it reports): the graph's log_time
     # is when the recorder received it, which may fall in the next period.
     return {(m.header.stamp.sec, m.header.stamp.nanosec): (m.vector.x, m.vector.y, m.vector.z)
@@ -177,11 +181,7 @@ def soak(scenario: str, minutes: float, out, zenith: float = 60.0, sample_s: flo
 
 
 def _plot(samples, path: Path) -> None:
-    try:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    if plt is None:
         return
     fig, ax = plt.subplots(figsize=(8, 4))
     for name in sorted({s[1] for s in samples}):
