@@ -7,7 +7,12 @@ message indexes, repeated schemas and channels, statistics); integer-nanosecond 
 The scenario YAML and the seed go in a ``lar_sim`` metadata record.
 
 Crash safety: the writer is chunked, so a killed process loses only its open chunk;
-``recover()`` rewrites every complete chunk of a truncated file into a valid log.
+``recover()`` rewrites every complete chunk of a truncated file into a valid log. A failed
+write (a full disk) cuts the file back to its last whole record and finishes it if it can.
+
+Logs from elsewhere are refused with one message naming the file (and the topic) when they
+are not MCAP, lack a summary, have a channel without a schema or not in CDR, a type with no
+definition, or a message whose bytes do not decode.
 """
 
 from __future__ import annotations
@@ -15,12 +20,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from . import rosmsg
-from .errors import LogError
+from .errors import LarSimError, LogError, OutputError
+from .outputs import check_output_file, is_mcap
 
 # rosbag2's YAML for a QoS profile (rclcpp enums as integers: history 1 keep_last,
 # reliability 1 reliable, durability 1 transient_local / 2 volatile, liveliness 1 automatic).
@@ -39,18 +46,51 @@ def qos_yaml(latched: bool, depth: int = 10) -> str:
             "  avoid_ros_namespace_conventions: false\n")
 
 
+def _strerror(exc: OSError) -> str:
+    return exc.strerror or str(exc)
+
+
+class _Pending:
+    """The stream the mcap Writer writes to: its bytes wait here until LogWriter has copied
+    them to the file, so a failed file write leaves the Writer whole (and able to finish)."""
+
+    def __init__(self):
+        self.data = bytearray()
+        self.pos = 0
+
+    def write(self, b) -> int:
+        self.data += b
+        self.pos += len(b)
+        return len(b)
+
+    def tell(self) -> int:
+        return self.pos
+
+    def flush(self) -> None:
+        pass
+
+
 class LogWriter:
-    """Writes ROS 2 messages (dicts encoded here, or CDR bytes as received) into an MCAP."""
+    """Writes ROS 2 messages (dicts encoded here, or CDR bytes as received) into an MCAP.
+
+    ``count`` messages were given to it, ``kept`` of them are in complete chunks on disk.
+    """
 
     def __init__(self, path: str | os.PathLike, chunk_size: int = 64 * 1024):
         self.path = Path(path)
-        self._file = open(self.path, "wb")
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self.count = self.kept = 0
+        self.closed = False
+        self._good: int | None = 0  # the file's length up to its last whole record (None: torn)
+        try:
+            self._file = open(self.path, "wb", buffering=0)
+        except OSError as exc:
+            raise OutputError(f"cannot write the log '{self.path}' ({_strerror(exc)})") from None
+        self._pending = _Pending()
+        self._writer = Writer(self._pending, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="ros2", library="lar_sim")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
-        self.count = 0
-        self.closed = False
+        self._commit()
 
     def add_topic(self, name: str, type_name: str, latched: bool = False) -> int:
         if name in self._channels:
@@ -63,24 +103,83 @@ class LogWriter:
             topic=name, message_encoding="cdr", schema_id=self._schemas[type_name],
             metadata={"offered_qos_profiles": qos_yaml(latched), "topic_type_hash": ""})
         self._channels[name] = (cid, type_name)
+        self._commit(chunk=True)
         return cid
 
     def write(self, topic: str, t_ns: int, msg, publish_ns: int | None = None) -> None:
+        if self.closed:
+            raise LogError(f"the log '{self.path}' is closed: cannot record {topic} any more")
         cid, type_name = self._channels[topic]
         data = msg if isinstance(msg, (bytes, bytearray, memoryview)) else rosmsg.encode(type_name, msg)
         t_ns = max(int(t_ns), 1)  # rosbag2 needs times > 0
         self._writer.add_message(channel_id=cid, log_time=t_ns, data=bytes(data),
                                  publish_time=max(int(publish_ns or t_ns), 1), sequence=0)
         self.count += 1
+        self._commit(chunk=True)
 
     def add_metadata(self, name: str, data: dict) -> None:
         self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
+        self._commit()
 
     def close(self) -> None:
         if not self.closed:
-            self.closed = True
-            self._writer.finish()
-            self._file.close()
+            self._finish(None)
+
+    def _copy_pending(self) -> None:
+        """Append the Writer's pending bytes to the file; on failure cut it back to whole records."""
+        view = memoryview(bytes(self._pending.data))
+        try:
+            while view:
+                view = view[self._file.write(view):]
+        except OSError:
+            try:
+                self._file.truncate(self._good)
+                self._file.seek(self._good)
+            except OSError:
+                self._good = None  # a partial record stays at the end: recover() stops before it
+            raise
+        self._good += len(self._pending.data)
+        self._pending.data.clear()
+
+    def _commit(self, chunk: bool = False) -> None:
+        """After a Writer call: copy what it wrote (a chunk holds every message given so far)."""
+        if not self._pending.data:
+            return
+        try:
+            self._copy_pending()
+        except OSError as exc:
+            self._finish(exc)
+        if chunk:
+            self.kept = self.count
+
+    def _finish(self, failure: OSError | None) -> None:
+        """Write the summary and footer and close; after a failed write, try once, then refuse."""
+        self.closed = True
+        finished = False
+        try:
+            if self._good is not None:  # only a file cut at a whole record can take the summary
+                self._writer.finish()
+                self._copy_pending()
+                self.kept, finished = self.count, True
+        except OSError as exc:
+            failure = failure or exc
+        finally:
+            try:
+                self._file.close()
+            except OSError:
+                pass
+        if failure is None:
+            return
+        what = f"writing the log '{self.path}' failed ({_strerror(failure)})"
+        if finished:
+            raise LogError(f"{what}; recording stopped and the log was finished with the "
+                           f"{self.kept} messages written so far")
+        if self.kept == 0:
+            self.path.unlink(missing_ok=True)
+            raise LogError(f"{what} before any message was kept; removed it")
+        raise LogError(f"{what}; it keeps {self.kept} of the {self.count} messages in whole chunks "
+                       f"but could not be finished: rebuild a readable log with "
+                       f"`lar-sim recover {self.path} --out FIXED.mcap`")
 
     def __enter__(self):
         return self
@@ -93,80 +192,169 @@ RECOVER_HINT = ("the log has no summary (the writer was killed?); recover its co
                 "with `lar-sim recover {path} --out FIXED.mcap`")
 
 
-def open_reader(path: str | os.PathLike):
+def _channel_problem(channel, schemas) -> str | None:
+    if channel.schema_id == 0:
+        return "has no schema (schema id 0), so its messages cannot be decoded"
+    if channel.schema_id not in schemas:
+        return f"refers to schema id {channel.schema_id}, which the log does not hold"
+    if channel.message_encoding != "cdr":
+        return f"is encoded as '{channel.message_encoding}', not cdr: not a ROS 2 log"
+    return None
+
+
+def open_reader(path: str | os.PathLike, topics=None):
+    """(file, mcap reader) of a finished log, refused with LogError unless it is an MCAP with a
+    summary whose channels (those of ``topics``, all when None) each have a schema and CDR."""
     p = Path(path)
     if not p.is_file():
         raise LogError(f"log not found: '{p}'")
-    f = open(p, "rb")
+    if not is_mcap(p):
+        raise LogError(f"'{p}' is not an MCAP log (it does not start with the MCAP magic)")
     try:
-        reader = make_reader(f)
-        reader.get_summary()
-        if reader.get_summary() is None:
-            raise LogError(RECOVER_HINT.format(path=p))
-    except (McapError, ValueError, EOFError, OSError) as exc:
+        f = open(p, "rb")
+    except OSError as exc:
+        raise LogError(f"cannot read the log '{p}' ({_strerror(exc)})") from None
+    try:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+    except Exception as exc:  # whatever a damaged footer or summary makes the parser raise
         f.close()
         raise LogError(f"'{p}' is not a readable MCAP log ({exc}); "
                        + RECOVER_HINT.format(path=p)) from None
+    if summary is None:
+        f.close()
+        raise LogError(f"'{p}': " + RECOVER_HINT.format(path=p))
+    for ch in summary.channels.values():
+        problem = (topics is None or ch.topic in topics) and _channel_problem(ch, summary.schemas)
+        if problem:
+            f.close()
+            raise LogError(f"'{p}': topic {ch.topic} {problem}")
     return f, reader
+
+
+def _decoder(path, channel, schema):
+    """Decoder of a channel: from the definition the log carries, else the installed one."""
+    if schema is None:
+        raise LogError(f"'{path}': topic {channel.topic} {_channel_problem(channel, {})}")
+    text = schema.data.decode("utf-8", "replace") if schema.encoding == "ros2msg" else ""
+    try:
+        return rosmsg.decoder(schema.name, text)
+    except LarSimError as exc:
+        raise LogError(f"'{path}': topic {channel.topic} has type {schema.name}, which cannot be "
+                       f"decoded: {exc}") from None
 
 
 def read_messages(path, topics=None):
     """Yield (topic, type_name, log_time_ns, decoded message) in log-time order."""
-    f, reader = open_reader(path)
+    f, reader = open_reader(path, topics)
     with f:
+        summary = reader.get_summary()
+        decoders = {ch.id: _decoder(path, ch, summary.schemas[ch.schema_id])
+                    for ch in summary.channels.values() if topics is None or ch.topic in topics}
         try:
             for schema, channel, message in reader.iter_messages(topics=topics):
-                yield channel.topic, schema.name, message.log_time, rosmsg.decoder(schema.name)(message.data)
-        except McapError as exc:
-            raise LogError(f"'{path}' is corrupt: {exc}") from None
+                decode = decoders.get(channel.id) or _decoder(path, channel, schema)
+                try:
+                    m = decode(message.data)
+                except Exception as exc:  # what the CDR decoder raises on bad bytes
+                    raise LogError(
+                        f"'{path}': a {schema.name} message on {channel.topic} at "
+                        f"t = {message.log_time * 1e-9:.3f} s does not decode ({exc})") from None
+                yield channel.topic, schema.name, message.log_time, m
+        except LarSimError:
+            raise
+        except Exception as exc:  # a damaged chunk or index
+            raise LogError(f"'{path}' is corrupt ({exc}); " + RECOVER_HINT.format(path=path)) from None
 
 
 def read_metadata(path) -> dict:
-    f, reader = open_reader(path)
+    f, reader = open_reader(path, topics=())
     with f:
-        return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        try:
+            return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        except Exception as exc:
+            raise LogError(f"'{path}': its metadata is corrupt ({exc})") from None
 
 
-def recover(src, dst) -> int:
-    """Copy every complete message of a truncated or corrupt MCAP into a new valid file."""
-    src, dst = Path(src), Path(dst)
+class Recovered(int):
+    """What ``recover()`` did: the int is the number of messages copied (what `lar-sim recover`
+    prints); ``dropped`` messages, on ``dropped_topics``, were left out for want of a schema."""
+
+    dropped: int
+    dropped_topics: tuple[str, ...]
+
+    def __new__(cls, messages: int, dropped: int = 0, dropped_topics=()):
+        self = super().__new__(cls, messages)
+        self.dropped, self.dropped_topics = dropped, tuple(dropped_topics)
+        return self
+
+
+def _salvage(src: Path):
+    """Schemas, channels, messages and metadata of every whole record up to the first bad one."""
+    schemas, channels, msgs, metadata = {}, {}, [], []
+    with open(src, "rb") as f:
+        try:
+            for rec in StreamReader(f, skip_magic=False, validate_crcs=True).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    msgs.append(rec)
+                elif isinstance(rec, Metadata):
+                    metadata.append(rec)
+        except Exception:  # the cut (or damage): everything before it is kept
+            pass
+    return schemas, channels, msgs, metadata
+
+
+def recover(src, dst, force: bool = False) -> Recovered:
+    """Copy every complete message of a truncated or corrupt MCAP into a new valid file.
+
+    ``dst`` is checked as any output (not ``src``, not a foreign file unless ``force``) and
+    appears only once complete. Messages of channels without a schema are left out (a ROS 2
+    log cannot decode or replay them) and counted in the result.
+    """
+    src = Path(src)
     if not src.is_file():
         raise LogError(f"log not found: '{src}'")
-    count = 0
-    schemas, channels, metadata = {}, {}, []
-    msgs = []
-    with open(src, "rb") as f:
-        reader = NonSeekingReader(f)
-        try:
-            for schema, channel, message in reader.iter_messages(log_time_order=False):
-                if schema is not None:
-                    schemas[schema.id] = schema
-                channels[channel.id] = (channel, schema)
-                msgs.append((channel.id, message))
-        except Exception:  # the cut: everything before it is kept
-            pass
-        f.seek(0)
-        try:
-            from mcap.records import Metadata
-            from mcap.stream_reader import StreamReader
-            for rec in StreamReader(f, skip_magic=False).records:
-                if isinstance(rec, Metadata):
-                    metadata.append(rec)
-        except Exception:
-            pass
-    with open(dst, "wb") as out:
-        w = Writer(out, compression=CompressionType.ZSTD)
-        w.start(profile="ros2", library="lar_sim recover")
-        sid_map, cid_map = {}, {}
-        for cid, (channel, schema) in channels.items():
-            if schema.id not in sid_map:
-                sid_map[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
-            cid_map[cid] = w.register_channel(channel.topic, channel.message_encoding,
-                                              sid_map[schema.id], dict(channel.metadata))
-        for cid, m in sorted(msgs, key=lambda x: x[1].log_time):
-            w.add_message(cid_map[cid], m.log_time, m.data, m.publish_time, m.sequence)
-            count += 1
-        for md in metadata:
-            w.add_metadata(md.name, dict(md.metadata))
-        w.finish()
-    return count
+    dst = check_output_file(dst, inputs=[src], force=force)
+    if not is_mcap(src):
+        raise LogError(f"'{src}' is not an MCAP log (it does not start with the MCAP magic); "
+                       "nothing to recover")
+    schemas, channels, msgs, metadata = _salvage(src)
+    keep, dropped = [], {}
+    for m in msgs:
+        ch = channels.get(m.channel_id)
+        if ch is not None and ch.schema_id in schemas:
+            keep.append(m)
+        else:
+            topic = ch.topic if ch is not None else f"(channel id {m.channel_id})"
+            dropped[topic] = dropped.get(topic, 0) + 1
+    if not keep:
+        lost = f" ({sum(dropped.values())} messages without a schema left out)" if dropped else ""
+        raise LogError(f"'{src}' holds no complete message to recover{lost}")
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.recovering")
+    try:
+        with open(tmp, "wb") as out:
+            w = Writer(out, compression=CompressionType.ZSTD)
+            w.start(profile="ros2", library="lar_sim recover")
+            sid_map, cid_map = {}, {}
+            for cid in sorted({m.channel_id for m in keep}):
+                ch = channels[cid]
+                if ch.schema_id not in sid_map:
+                    s = schemas[ch.schema_id]
+                    sid_map[ch.schema_id] = w.register_schema(s.name, s.encoding, s.data)
+                cid_map[cid] = w.register_channel(ch.topic, ch.message_encoding,
+                                                  sid_map[ch.schema_id], dict(ch.metadata))
+            for m in sorted(keep, key=lambda m: m.log_time):
+                w.add_message(cid_map[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+            for md in metadata:
+                w.add_metadata(md.name, dict(md.metadata))
+            w.finish()
+        os.replace(tmp, dst)
+    except OSError as exc:
+        raise OutputError(f"cannot write '{dst}' ({_strerror(exc)})") from None
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    return Recovered(len(keep), sum(dropped.values()), sorted(dropped))

@@ -6,6 +6,11 @@ response spectrum against the gust spectrum at the payload (the low-pass finding
 Summary (Markdown and JSON): the columns of Table 4.4 (maximum CP error in and out of the focal
 plane), over the whole run and after the controller's start delay and gain ramp, with tensions,
 power and the spectral ratio.
+
+A log without /lar/cp_error and /lar/winches/state (or with them of another type) is not a
+lar_sim run and is refused; the aerostat pose, power and wind are optional (their figures and
+rows are left out). ``--out`` is checked before any work and a folder the report created is
+removed again when it fails.
 """
 
 from __future__ import annotations
@@ -16,21 +21,44 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import LogError
+from . import messages as msgs
+from .errors import LogError, OutputError
 from .mcap_log import read_messages, read_metadata
+from .outputs import check_output_dir, output_dir
 
-TOPICS = ["/lar/cp_error", "/lar/winches/state", "/lar/aerostat/pose", "/lar/winches/power",
-          "/lar/wind/payload", "/lar/payload/pose"]
+TYPES = dict([msgs.CP_ERROR, msgs.WINCH_STATE, msgs.AEROSTAT_POSE, msgs.WINCH_POWER,
+              msgs.WIND_PAYLOAD, msgs.PAYLOAD_POSE])
+TOPICS = list(TYPES)
+REQUIRED = [msgs.CP_ERROR[0], msgs.WINCH_STATE[0]]
+
+
+def _table(path, topic: str, rows: list) -> np.ndarray:
+    """The rows of a topic as one 2-D array; LogError when their sizes differ or make no sense."""
+    try:
+        a = np.array(rows, dtype=float)
+    except ValueError:
+        a = None
+    if a is None or a.ndim != 2 or a.shape[1] < 2:
+        raise LogError(f"'{path}': the {topic} messages do not all hold the same number of "
+                       "values, or hold none: not a lar_sim run")
+    return a
 
 
 def load_run(path) -> dict:
     """Time series of a log (numpy arrays keyed by name), and its metadata."""
     rows = {k: [] for k in TOPICS}
-    for topic, _, t_ns, m in read_messages(path, topics=TOPICS):
+    for topic, type_name, t_ns, m in read_messages(path, topics=TOPICS):
+        if type_name != TYPES[topic]:
+            raise LogError(f"'{path}': {topic} has type {type_name}, not {TYPES[topic]}: "
+                           "not a lar_sim run")
         t = t_ns * 1e-9
         if topic == "/lar/cp_error":
             rows[topic].append((t, m.vector.x, m.vector.y, m.vector.z))
         elif topic == "/lar/winches/state":
+            if not len(m.position) == len(m.velocity) == len(m.effort):
+                raise LogError(f"'{path}': a {topic} message at t = {t:.3f} s holds "
+                               f"{len(m.position)} positions, {len(m.velocity)} velocities and "
+                               f"{len(m.effort)} efforts (one of each per tether): not a lar_sim run")
             rows[topic].append((t, *m.position, *m.velocity, *m.effort))
         elif topic in ("/lar/aerostat/pose", "/lar/payload/pose"):
             p = m.pose.position
@@ -39,9 +67,14 @@ def load_run(path) -> dict:
             rows[topic].append((t, *m.data))
         else:
             rows[topic].append((t, m.vector.x, m.vector.y, m.vector.z))
-    if not rows["/lar/cp_error"]:
-        raise LogError(f"'{path}' holds no /lar/cp_error messages: not a lar_sim run")
-    data = {k.split("/", 2)[-1].replace("/", "_"): np.array(v) for k, v in rows.items() if v}
+    missing = [k for k in REQUIRED if not rows[k]]
+    if missing:
+        raise LogError(f"'{path}' holds no {' or '.join(missing)} messages: not a lar_sim run")
+    data = {k.split("/", 2)[-1].replace("/", "_"): _table(path, k, v) for k, v in rows.items() if v}
+    n = (data["winches_state"].shape[1] - 1) // 3
+    if "winches_power" in data and data["winches_power"].shape[1] != 1 + n:
+        raise LogError(f"'{path}': /lar/winches/power holds {data['winches_power'].shape[1] - 1} "
+                       f"values, /lar/winches/state {n} tethers: not a lar_sim run")
     meta = read_metadata(path).get("lar_sim", {})
     return {"data": data, "meta": meta}
 
@@ -66,6 +99,19 @@ def spectra(t, x, u, nperseg_s: float = 100.0):
     with np.errstate(divide="ignore", invalid="ignore"):
         H = np.sqrt(Sx / Su)
     return f, Sx, Su, H
+
+
+def gust_response(d: dict):
+    """spectra() of the payload's Delta_za against the gust along X at the payload, or None
+    when the log has too few wind samples (or no time base) for one."""
+    if "wind_payload" not in d or len(d["wind_payload"]) <= 64:
+        return None
+    e, w = d["cp_error"], d["wind_payload"]
+    m = min(len(w), len(e))
+    t = e[:m, 0]
+    if not np.median(np.diff(t)) > 0:
+        return None
+    return spectra(t, e[:m, 1], w[:m, 1])
 
 
 def summarize_run(run: dict) -> dict:
@@ -95,10 +141,9 @@ def summarize_run(run: dict) -> dict:
     }
     if "winches_power" in d:
         res["winch_power_max"] = float(d["winches_power"][:, 1:].max())
-    if "wind_payload" in d and len(d["wind_payload"]) > 64:
-        w = d["wind_payload"]
-        m = min(len(w), len(e))
-        f, _, _, H = spectra(t[:m], e[:m, 1], w[:m, 1])
+    sp = gust_response(d)
+    if sp is not None:
+        f, _, _, H = sp
         lo = (f >= 0.005) & (f <= 0.02)
         hi = (f >= 0.3) & (f <= 1.0)
         if lo.any() and hi.any():
@@ -122,16 +167,35 @@ def _series_figure(plt, path, t, columns, labels, ylabel):
 
 
 def write_report(path, out_dir) -> dict:
+    """Figures and summary of the log ``path`` in the folder ``out_dir``; the summary dict."""
+    out_dir = check_output_dir(out_dir, inputs=[path])
+    run = load_run(path)
+    s = summarize_run(run)
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    run = load_run(path)
+    with output_dir(out_dir):
+        try:
+            figures = _write_figures(plt, out_dir, run, s)
+            (out_dir / "summary.json").write_text(json.dumps(s, indent=2))
+            md = ["# lar_sim run summary", "", f"log: `{path}`", "",
+                  "| quantity | value |", "|---|---|"]
+            for k, v in s.items():
+                md.append(f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |")
+            md += ["", "Table 4.4 columns: maximum position error in and out of the focal plane (m).",
+                   f"Figures: {', '.join(figures)}."]
+            (out_dir / "summary.md").write_text("\n".join(md) + "\n")
+        except OSError as exc:
+            raise OutputError(f"cannot write the report in '{out_dir}' "
+                              f"({exc.strerror or exc})") from None
+    return s
+
+
+def _write_figures(plt, out_dir: Path, run: dict, s: dict) -> list[str]:
+    """The PNGs of a run in out_dir; their names."""
     d = run["data"]
-    s = summarize_run(run)
     e = d["cp_error"]
     t = e[:, 0]
 
@@ -155,20 +219,22 @@ def write_report(path, out_dir) -> dict:
     names = [f"tether {i + 1}" for i in range(n)]
     _series_figure(plt, out_dir / "tensions.png", ws[:, 0], ws[:, 1 + 2 * n:] / 1e3, names,
                    "winch tension [kN]")
+    written = ["cp_error.png", "tensions.png"]
     if "aerostat_pose" in d:
         a = d["aerostat_pose"]
         _series_figure(plt, out_dir / "aerostat.png", a[:, 0], a[:, 1:] - a[0, 1:],
                        [f"{lab} - {a[0, 1 + k]:.1f} m" for k, lab in enumerate("xyz")],
                        "aerostat displacement [m]")
+        written.append("aerostat.png")
     if "winches_power" in d:
         p = d["winches_power"]
         _series_figure(plt, out_dir / "power.png", p[:, 0], p[:, 1:] / 1e3, names,
                        "winch power (tension x reel-in speed) [kW]")
+        written.append("power.png")
 
-    if "wind_payload" in d and len(d["wind_payload"]) > 64:
-        w = d["wind_payload"]
-        m = min(len(w), len(e))
-        f, Sx, Su, H = spectra(t[:m], e[:m, 1], w[:m, 1])
+    sp = gust_response(d)
+    if sp is not None:
+        f, Sx, Su, H = sp
         fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         ax[0].loglog(f[1:], Su[1:], label="gust at the payload (along X) [(m/s)$^2$/Hz]")
         ax[0].loglog(f[1:], Sx[1:], label=r"payload $\Delta_{za}$ [m$^2$/Hz]")
@@ -182,13 +248,5 @@ def write_report(path, out_dir) -> dict:
         fig.tight_layout()
         fig.savefig(out_dir / "spectrum.png", dpi=110)
         plt.close(fig)
-
-    (out_dir / "summary.json").write_text(json.dumps(s, indent=2))
-    md = ["# lar_sim run summary", "", f"log: `{path}`", "",
-          "| quantity | value |", "|---|---|"]
-    for k, v in s.items():
-        md.append(f"| {k} | {v:.4g} |" if isinstance(v, float) else f"| {k} | {v} |")
-    md += ["", "Table 4.4 columns: maximum position error in and out of the focal plane (m).",
-           "Figures: cp_error.png, tensions.png, aerostat.png, power.png, spectrum.png."]
-    (out_dir / "summary.md").write_text("\n".join(md) + "\n")
-    return s
+        written.append("spectrum.png")
+    return written

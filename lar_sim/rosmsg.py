@@ -8,7 +8,9 @@ the root definition verbatim, then each dependency depth-first once, each after 
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import io
 import os
 import re
 import sys
@@ -63,10 +65,17 @@ def _dependencies(pkg: str, text: str) -> list[tuple[str, str]]:
     return deps
 
 
+def _split(type_name: str) -> tuple[str, str]:
+    parts = type_name.split("/")
+    if len(parts) != 3 or parts[1] != "msg" or not parts[0] or not parts[2]:
+        raise LarSimError(f"'{type_name}' is not a ROS 2 message type name (pkg/msg/Type)")
+    return parts[0], parts[2]
+
+
 @functools.lru_cache(maxsize=None)
 def schema_text(type_name: str) -> str:
     """rosbag2-style ros2msg schema text for 'pkg/msg/Type'."""
-    pkg, _, name = type_name.split("/")
+    pkg, name = _split(type_name)
     root = msg_file(pkg, name)
     parts = [root.rstrip("\n") + "\n"]
     seen = set()
@@ -92,10 +101,18 @@ def encoder(type_name: str):
 
 
 @functools.lru_cache(maxsize=None)
-def decoder(type_name: str):
+def decoder(type_name: str, definition: str = ""):
+    """CDR decoder for 'pkg/msg/Type' from ``definition`` (the ros2msg text a log carries, which
+    is what its bytes were written against) or, when that is empty, the installed .msg files.
+    LarSimError when neither defines the type or the definition does not parse."""
     from mcap_ros2._dynamic import generate_dynamic
 
-    return generate_dynamic(type_name, schema_text(type_name))[type_name]
+    text = definition if definition.strip() else schema_text(type_name)
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):  # the parser also prints what it raises
+            return generate_dynamic(type_name, text)[type_name]
+    except Exception as exc:
+        raise LarSimError(f"the definition of {type_name} does not parse ({exc})") from None
 
 
 def encode(type_name: str, msg) -> bytes:
