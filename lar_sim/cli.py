@@ -180,8 +180,10 @@ def cmd_validate(args) -> int:
 def cmd_recover(args) -> int:
     from .mcap_log import recover
 
-    n = recover(args.log, args.out)
-    print(f"recovered {n} messages from {args.log} into {args.out}")
+    n = recover(args.log, args.out, force=args.force)
+    dropped = (f"; left out {n.dropped} messages without a schema on "
+               f"{', '.join(n.dropped_topics)}" if n.dropped else "")
+    print(f"recovered {n} messages from {args.log} into {args.out}{dropped}")
     return 0
 
 
@@ -275,6 +277,8 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")
     s.add_argument("log")
     s.add_argument("--out", required=True)
+    s.add_argument("--force", action="store_true",
+                   help="overwrite --out even if it exists and is not an MCAP log")
     s.set_defaults(func=cmd_recover)
     return p
 
