@@ -1,0 +1,1 @@
+"""Physics layer: ROS-free, imports nothing from control, io, nodes or tools."""
