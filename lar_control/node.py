@@ -38,19 +38,18 @@ class WinchControllerNode:
     def __new__(cls, *a, **kw):
         from rclpy.node import Node
 
-        from lar_sim.nodes.common import (LATCHED_QOS, LATEST_QOS, STATE_QOS, message_class,
-                                          scenario_from_node, steady_clock)
+        from lar_sim.nodes.common import (LATCHED_QOS, LATEST_QOS, STATE_QOS, check_parameter,
+                                          message_class, scenario_from_node, steady_clock)
 
         class _Node(Node):
             def __init__(self):
                 super().__init__("winch_controller", automatically_declare_parameters_from_overrides=True)
                 self.scn, own = scenario_from_node(self, OWN)
-                self.index = int(own["tether"]) - 1
-                n = self.scn.n_tethers
-                if not 0 <= self.index < n:
-                    raise ValueError(f"tether must be 1..{n}, got {own['tether']}")
-                self.law = own["law"] or self.scn.controller.law
-                self.mode = own["mode"]
+                self.index = check_parameter("tether", own["tether"], integer=True, low=1,
+                                             high=self.scn.n_tethers) - 1
+                self.law = check_parameter("law", own["law"] or self.scn.controller.law,
+                                           choices=("pid", "scheduled"))
+                self.mode = check_parameter("mode", own["mode"], choices=("timer", "reactive"))
                 self.winches = winch_positions(self.scn.geometry)
                 self.gains = GainSchedule.from_scenario(self.scn.controller)
                 self.period = self.scn.controller.period
@@ -72,10 +71,8 @@ class WinchControllerNode:
                                          msgs.top_state_topic(self.index)[0], self.on_top, LATEST_QOS)
                 if self.mode == "timer":
                     self.create_timer(self.period, self.on_timer)
-                elif self.mode == "reactive":
-                    self.create_timer(0.05, self.answer, clock=steady_clock())  # retry until ready
                 else:
-                    raise ValueError(f"mode must be timer or reactive, got {self.mode!r}")
+                    self.create_timer(0.05, self.answer, clock=steady_clock())  # retry until ready
                 self.Float64 = message_class(msgs.FLOAT64)
 
             def on_equilibrium(self, msg):

@@ -4,10 +4,16 @@ Starts the recorder (if --out), the statics server, one winch controller per tet
 simulator, as launch/lar_sim.launch.py does; forwards SIGINT/SIGTERM; when the simulator stops
 after --duration simulated seconds it shuts the rest down cleanly (SIGINT, then SIGKILL after a
 grace period), the recorder last so that it finalizes the log.
+
+Every argument, and --out, is checked before anything starts, and so is the ROS domain: where
+a simulator already runs, this graph's controllers would command its winches, so bring-up
+refuses (exit status 2). It supervises what it started: a child that exits before the
+simulator has finished its run stops the rest, and bring-up exits 1 naming it.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -16,9 +22,55 @@ import time
 from pathlib import Path
 
 from . import scenario as scenario_mod
-from .errors import LarSimError
+from .errors import LarSimError, UsageError
+from .outputs import check_output_file
 
 GRACE = 10.0
+CLOCKS = ("realtime", "fast", "lockstep")
+LAWS = ("pid", "scheduled")
+
+
+def check_arguments(clock: str, duration: float, law: str = "", real_time_factor: float = 1.0,
+                    until_stopped: bool = False) -> None:
+    """The run's arguments (bring-up and the launch file): UsageError naming the bad one and
+    what it allows. ``until_stopped``: a duration of 0 (run until stopped) is allowed."""
+    if clock not in CLOCKS:
+        raise UsageError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
+    if law not in ("",) + LAWS:
+        raise UsageError(f"law must be one of {', '.join(LAWS)} (or empty: the scenario's), got {law!r}")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration)
+            and (duration >= 0 if until_stopped else duration > 0)):
+        raise UsageError(f"duration must be a finite number of simulated seconds "
+                         f"{'>= 0 (0: until stopped)' if until_stopped else '> 0'}, got {duration}")
+    if not (isinstance(real_time_factor, (int, float)) and math.isfinite(real_time_factor)
+            and real_time_factor > 0):
+        raise UsageError(f"real_time_factor must be a finite number > 0, got {real_time_factor}")
+
+
+def check_domain_free(wait: float | None = None) -> None:
+    """UsageError when a simulator already runs on this ROS domain, found by a short-lived node
+    of this process within ``wait`` seconds (default DISCOVERY_WAIT; the simulator checks
+    again itself, for graphs started otherwise)."""
+    import rclpy
+    from rclpy.context import Context
+
+    from .nodes.common import DISCOVERY_WAIT, check_domain_env, refuse_second_simulator
+
+    check_domain_env()
+    ctx = Context()
+    rclpy.init(context=ctx, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        node = rclpy.create_node("lar_sim_bringup", context=ctx)
+        try:
+            refuse_second_simulator(node, DISCOVERY_WAIT if wait is None else wait)
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def exit_status(rc: int) -> str:
+    return f"killed by {signal.Signals(-rc).name}" if rc < 0 else f"exit status {rc}"
 
 
 def node_command(module: str, params_file: Path, *params: str) -> list[str]:
@@ -29,11 +81,13 @@ def node_command(module: str, params_file: Path, *params: str) -> list[str]:
 
 
 def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, law: str = "",
-         real_time_factor: float = 1.0, controllers: bool = True) -> list[tuple[str, list[str]]]:
+         real_time_factor: float = 1.0, controllers: bool = True,
+         force: bool = False) -> list[tuple[str, list[str]]]:
     procs = []
     if out is not None:
         procs.append(("recorder", node_command("lar_sim.nodes.recorder", scenario_path,
-                                               f"output:={out}", "time_source:=sim")))
+                                               f"output:={out}", "time_source:=sim",
+                                               f"force:={'true' if force else 'false'}")))
     procs.append(("statics_server", node_command("lar_sim.nodes.statics_server", scenario_path,
                                                  "use_sim_time:=true")))
     mode = "reactive" if clock == "lockstep" else "timer"
@@ -67,18 +121,17 @@ def stop_all(children: list[tuple[str, subprocess.Popen]]) -> None:
 
 
 def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "",
-            real_time_factor: float = 1.0, quiet: bool = False) -> int:
+            real_time_factor: float = 1.0, quiet: bool = False, force: bool = False,
+            discovery_wait: float | None = None) -> int:
+    """Run the node graph; 0 when the simulator finished its run, 1 when a process failed,
+    130 when interrupted. Bad arguments raise LarSimError before anything starts."""
     path = scenario_mod.resolve_path(scenario).resolve()
     scn = scenario_mod.load(path)
     duration = scn.duration if duration is None else duration
-    if not duration > 0:
-        raise LarSimError(f"--duration must be > 0, got {duration}")
-    if clock not in ("realtime", "fast", "lockstep"):
-        raise LarSimError(f"--clock must be realtime, fast or lockstep, got {clock!r}")
+    check_arguments(clock, duration, law, real_time_factor)
     if out is not None:
-        out = Path(out).resolve()
-        if not out.parent.is_dir():
-            raise LarSimError(f"--out '{out}': folder '{out.parent}' does not exist")
+        out = check_output_file(out, inputs=[path], force=force)
+    check_domain_free(discovery_wait)
     children: list[tuple[str, subprocess.Popen]] = []
     env = dict(os.environ)
     root = str(Path(__file__).resolve().parent.parent)
@@ -88,31 +141,47 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
     def forward(signum, frame):
         stopping["flag"] = True
 
+    failed = None  # (name, return code) of the first child that exited before the run's end
     old = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    t0 = time.perf_counter()
     try:
-        for name, cmd in plan(path, scn.n_tethers, clock, duration, out, law, real_time_factor):
+        for name, cmd in plan(path, scn.n_tethers, clock, duration, out, law, real_time_factor,
+                              force=force):
             stdout = subprocess.DEVNULL if quiet else None
             children.append((name, subprocess.Popen(cmd, env=env, stdout=stdout,
                                                     stderr=subprocess.STDOUT if quiet else None)))
         sim = children[-1][1]
-        t0 = time.perf_counter()
-        while not stopping["flag"]:
-            if sim.poll() is not None:
-                break
-            dead = [n for n, p in children if p.poll() is not None and n != "simulator"]
-            if dead and any(n in ("recorder", "statics_server") for n in dead):
-                print(f"lar-sim bringup: {', '.join(dead)} exited early", file=sys.stderr)
+        while not stopping["flag"] and failed is None:
+            failed = next(((n, p.returncode) for n, p in children if p.poll() is not None
+                           and (n != "simulator" or p.returncode != 0)), None)
+            if failed is None and sim.poll() is not None:
                 break
             time.sleep(0.1)
         wall = time.perf_counter() - t0
-        rc = sim.poll()
     finally:
         stop_all(children)
         for s, h in old.items():
             signal.signal(s, h)
-    if not quiet:
-        print(f"lar-sim bringup: {scn.name}, clock {clock}, {duration:g} s simulated in {wall:.1f} s wall")
-    if out is not None and out.exists() and not quiet:
-        from .report_summary import summarize
-        print(summarize(out))
-    return 0 if rc == 0 and not stopping["flag"] else (rc or 130)
+    head = f"lar-sim bringup: {scn.name}, clock {clock}"
+    if failed is None and not stopping["flag"]:
+        if not quiet:
+            print(f"{head}, {duration:g} s simulated in {wall:.1f} s wall")
+            if out is not None:
+                from .report_summary import summarize
+                print(summarize(out))
+        return 0
+    if failed is not None:
+        print(f"lar-sim bringup: {failed[0]} exited ({exit_status(failed[1])}) before the "
+              f"simulator finished its run; stopped the rest", file=sys.stderr)
+    reached = None
+    if out is not None:
+        from .report_summary import log_extremes
+        try:
+            reached = log_extremes(out)["end_time"]
+        except LarSimError as exc:
+            print(f"lar-sim bringup: {exc}", file=sys.stderr)
+    how_far = (f"at t = {reached:.2f} s of {duration:g} s" if reached is not None
+               else f"before {duration:g} s (how far is not known)")
+    print(f"{head}: {'interrupted' if failed is None else 'stopped early'} {how_far}, "
+          f"after {wall:.1f} s wall", file=sys.stderr)
+    return 1 if failed is not None else 130

@@ -1,46 +1,76 @@
-"""ros2 launch lar_sim lar_sim.launch.py [scenario:=PATH] [clock:=lockstep] [duration:=120] [out:=run.mcap]
+"""ros2 launch lar_sim lar_sim.launch.py [scenario:=PATH] [clock:=lockstep] [duration:=120] [out:=run.mcap] [law:=pid|scheduled] [force:=true]
 
 The same processes as `lar-sim bringup`: recorder (if out is set), statics server, one winch
-controller per tether (three for the shipped scenarios) and the simulator.
+controller per tether of the scenario and the simulator; the launch ends when any of them exits.
+
+Launch arguments are data: an OpaqueFunction reads them as strings, checks them as bring-up
+does (clock, duration, law; out with the output rules, never over the scenario) and passes
+them to the nodes only as parameter values, so nothing given on the command line is evaluated.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
-from launch.conditions import IfCondition
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
-from launch.substitutions import LaunchConfiguration, PythonExpression
+from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+from lar_sim import scenario as scenario_mod
+from lar_sim.bringup import check_arguments
+from lar_sim.errors import UsageError
+from lar_sim.outputs import check_output_file
+
+ARGUMENTS = {"scenario": "", "clock": "lockstep", "duration": "0.0", "out": "", "law": "",
+             "force": "false"}  # "" scenario: the installed triple_sphere.yaml
+
+
+def nodes(context, *args, **kwargs):
+    """The Node actions for the launch configurations (strings), checked first: a bad one
+    raises LarSimError with what it allows, before any process starts."""
+    arg = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
+    scenario = arg["scenario"] or os.path.join(get_package_share_directory("lar_sim"), "config",
+                                               "triple_sphere.yaml")
+    scenario = str(scenario_mod.resolve_path(scenario).resolve())
+    scn = scenario_mod.load(scenario)
+    try:
+        duration = float(arg["duration"])
+    except ValueError:
+        raise UsageError(f"duration must be a number of simulated seconds, got {arg['duration']!r}") from None
+    if arg["force"] not in ("true", "false"):
+        raise UsageError(f"force must be true or false, got {arg['force']!r}")
+    force = arg["force"] == "true"
+    check_arguments(arg["clock"], duration, arg["law"], until_stopped=True)
+    out = str(check_output_file(arg["out"], inputs=[scenario], force=force, what="out")) if arg["out"] else ""
+    mode = "reactive" if arg["clock"] == "lockstep" else "timer"
+    actions = []
+    if out:
+        actions.append(Node(package="lar_sim", executable="recorder", name="recorder",
+                            parameters=[scenario, {"output": ParameterValue(out, value_type=str),
+                                                   "time_source": "sim", "force": force}]))
+    actions.append(Node(package="lar_sim", executable="statics_server", name="statics_server",
+                        parameters=[scenario, {"use_sim_time": True}]))
+    law = {"law": arg["law"]} if arg["law"] else {}
+    for i in range(1, scn.n_tethers + 1):
+        actions.append(Node(package="lar_sim", executable="winch_controller",
+                            name=f"winch_controller_{i}",
+                            parameters=[scenario, {"tether": i, "mode": mode, "use_sim_time": True,
+                                                   **law}]))
+    actions.append(Node(package="lar_sim", executable="simulator", name="simulator",
+                        parameters=[scenario, {"clock": arg["clock"], "stop_time": duration,
+                                               "wait_for_recorder": bool(out)}]))
+    # Supervision as in bring-up: the first process to exit (the simulator at the end of its
+    # run, or any other that failed) ends the launch.
+    for node in list(actions):
+        actions.append(RegisterEventHandler(OnProcessExit(
+            target_action=node, on_exit=[EmitEvent(event=Shutdown(reason="a lar_sim process exited"))])))
+    return actions
 
 
 def generate_launch_description():
-    default = os.path.join(get_package_share_directory("lar_sim"), "config", "triple_sphere.yaml")
-    scenario = LaunchConfiguration("scenario")
-    clock = LaunchConfiguration("clock")
-    out = LaunchConfiguration("out")
-    mode = PythonExpression(["'reactive' if '", clock, "' == 'lockstep' else 'timer'"])
-    sim = Node(package="lar_sim", executable="simulator", name="simulator",
-               parameters=[scenario, {"clock": clock,
-                                      "stop_time": LaunchConfiguration("duration"),
-                                      "wait_for_recorder": PythonExpression(["'", out, "' != ''"])}])
-    nodes = [
-        DeclareLaunchArgument("scenario", default_value=default),
-        DeclareLaunchArgument("clock", default_value="lockstep"),
-        DeclareLaunchArgument("duration", default_value="0.0"),
-        DeclareLaunchArgument("out", default_value=""),
-        Node(package="lar_sim", executable="recorder", name="recorder",
-             parameters=[scenario, {"output": out, "time_source": "sim"}],
-             condition=IfCondition(PythonExpression(["'", out, "' != ''"]))),
-        Node(package="lar_sim", executable="statics_server", name="statics_server",
-             parameters=[scenario, {"use_sim_time": True}]),
-    ]
-    for i in (1, 2, 3):
-        nodes.append(Node(package="lar_sim", executable="winch_controller", name=f"winch_controller_{i}",
-                          parameters=[scenario, {"tether": i, "mode": mode, "use_sim_time": True}]))
-    nodes.append(sim)
-    nodes.append(RegisterEventHandler(OnProcessExit(target_action=sim,
-                                                    on_exit=[EmitEvent(event=Shutdown())])))
-    return LaunchDescription(nodes)
+    return LaunchDescription([DeclareLaunchArgument(name, default_value=default)
+                              for name, default in ARGUMENTS.items()]
+                             + [OpaqueFunction(function=nodes)])

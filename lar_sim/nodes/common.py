@@ -1,16 +1,22 @@
-"""What the nodes share: scenario from ROS parameters, QoS profiles, message classes."""
+"""What the nodes share: scenario from ROS parameters, checked node parameters, start-up and
+its errors, the one-simulator-per-domain check, QoS profiles, message classes."""
 
 from __future__ import annotations
 
 import importlib
+import math
+import os
+import re
 import signal
 import sys
+import time
 
 import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import scenario as scenario_mod
+from ..errors import LarSimError, UsageError
 
 # Parameters that every rclpy node has, or that belong to a node rather than to the physics.
 _ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
@@ -38,8 +44,37 @@ def steady_clock():
 
 def message_class(type_name: str):
     """'geometry_msgs/msg/PoseStamped' -> the rclpy message class."""
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    try:
+        pkg, kind, name = type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError):
+        raise LarSimError(f"message type '{type_name}' is not installed (or not a "
+                          "'package/msg/Name' type)") from None
+
+
+def check_parameter(name: str, value, choices=None, integer: bool = False, low=None, above=None,
+                    high=None):
+    """A node's own parameter against what it allows: one of ``choices`` (same type too, so
+    that 1 is not taken for true), or a finite number (an integer if ``integer``) with
+    value >= low, value > above, value <= high. Returns the value (a number as int or float);
+    raises UsageError naming the parameter, what it allows and what it got."""
+    if choices is not None:
+        if any(value == c and type(value) is type(c) for c in choices):
+            return value
+        allowed = "one of " + ", ".join(str(c).lower() if isinstance(c, bool) else str(c)
+                                        for c in choices)
+    else:
+        bounds = [f">= {low:g}" if low is not None else "", f"> {above:g}" if above is not None else "",
+                  f"<= {high:g}" if high is not None else ""]
+        allowed = (f"{'an integer' if integer else 'a finite number'} "
+                   + " and ".join(b for b in bounds if b)).strip()
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            if not integer or float(value).is_integer():
+                v = int(value) if integer else float(value)
+                if ((low is None or v >= low) and (above is None or v > above)
+                        and (high is None or v <= high)):
+                    return v
+    raise UsageError(f"parameter '{name}' must be {allowed}, got {value!r}")
 
 
 def node_parameters(node: Node, own: dict) -> tuple[dict, dict]:
@@ -71,8 +106,12 @@ def node_parameters(node: Node, own: dict) -> tuple[dict, dict]:
     return tree, mine
 
 
-def scenario_from_node(node: Node, own: dict):
+def scenario_from_node(node: Node, own: dict, required: bool = True):
+    """(the scenario from the node's parameters, the node's own values); (None, own values)
+    when no scenario was given and it is not ``required``."""
     tree, mine = node_parameters(node, own)
+    if not tree and not required:
+        return None, mine
     if not tree:
         raise scenario_mod.ScenarioError(
             f"{node.get_name()}: no scenario parameters; start with "
@@ -89,33 +128,130 @@ def install_signal_handlers(on_stop) -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def _rcl_reason(exc) -> str:
+    """rcl's message without its source locations."""
+    return re.sub(r",? at /\S+:\d+", "", str(exc))
+
+
+def non_ros_args(argv) -> list[str]:
+    """The arguments after the program name that are not ROS arguments; malformed ROS
+    arguments (a missing params file, '-p x:=') raise UsageError with rcl's reason."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+    from rclpy.utilities import remove_ros_args
+
+    try:
+        return remove_ros_args(argv)[1:]
+    except rclpy_implementation.RCLError as exc:
+        raise UsageError(_rcl_reason(exc)) from None
+
+
 def check_help(argv, prog: str, description: str) -> None:
     """``--help`` (and stray arguments) before rclpy starts: argparse on the non-ROS arguments."""
     import argparse
 
-    from rclpy.utilities import remove_ros_args
+    argparse.ArgumentParser(prog=prog, description=description).parse_args(non_ros_args(argv))
 
-    argparse.ArgumentParser(prog=prog, description=description).parse_args(remove_ros_args(argv)[1:])
+
+def check_domain_env() -> None:
+    """UsageError unless ROS_DOMAIN_ID is unset or an integer 0..232 (what Fast DDS can map to
+    ports; beyond it the middleware fails with a port error only)."""
+    dom = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if dom and not (dom.isdigit() and int(dom) <= 232):
+        raise UsageError(f"ROS_DOMAIN_ID must be an integer 0..232, got {dom!r}")
+
+
+def start_node(argv, prog: str, description: str, make_node, **init_options):
+    """A node main's start-up: --help, rclpy.init, the node. A bad ROS argument or parameter
+    raises LarSimError (the main reports it with :func:`refuse`), rclpy shut down again."""
+    import rclpy
+    from rclpy.impl.implementation_singleton import rclpy_implementation
+
+    check_help(argv, prog, description)
+    check_domain_env()
+    try:
+        rclpy.init(args=argv, **init_options)
+    except rclpy_implementation.RCLError as exc:  # e.g. ROS_DOMAIN_ID not a number
+        raise UsageError(_rcl_reason(exc)) from None
+    try:
+        return make_node()
+    except BaseException:
+        rclpy.try_shutdown()
+        raise
+
+
+def refuse(prog: str, exc: LarSimError) -> int:
+    """``<node>: error: <message>`` on stderr; exit status 2."""
+    print(f"{prog}: error: {exc}", file=sys.stderr)
+    return 2
 
 
 def spin_main(argv, prog: str, description: str, make_node) -> int:
-    """The plain node main: --help, init, spin until SIGINT, shut down; a bad parameter
-    (any error while building the node) is reported by name with exit status 2."""
+    """The plain node main: --help, init, spin until SIGINT, shut down. A bad argument or
+    parameter is reported by name with exit status 2; a fault while running (a LarSimError)
+    with status 1."""
     import rclpy
 
-    check_help(argv, prog, description)
-    rclpy.init(args=argv)
-    node = None
     try:
-        node = make_node()
+        node = start_node(argv, prog, description, make_node)
+    except LarSimError as exc:
+        return refuse(prog, exc)
+    try:
         rclpy.spin(node)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
-    except Exception as exc:  # noqa: BLE001 - reported, not swallowed
+    except LarSimError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+        return 1
     finally:
-        if node is not None:
-            node.destroy_node()
+        node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+# Wall seconds to look for another simulator or /clock source before starting. Fast DDS
+# discovery on localhost usually takes well under a second, but when a participant misses the
+# other's first announcements it waits for the next periodic one (every 3 s): up to 2.7 s was
+# seen on a loaded 2-core machine.
+DISCOVERY_WAIT = 3.5
+
+
+def clock_sources(node: Node, wait: float, simulators: bool = True) -> list[str]:
+    """Other nodes on the domain that publish /clock (and, if ``simulators``, any other node
+    named 'simulator'), after waiting up to ``wait`` wall seconds for discovery (returns as
+    soon as one is seen by name). Call before this node creates its own /clock publisher."""
+    me = node.get_fully_qualified_name()
+    end = time.monotonic() + wait
+    while True:
+        found = [f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                 for i in node.get_publishers_info_by_topic("/clock")]
+        if simulators:
+            names = [f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces()
+                     if name == "simulator"]
+            if me in names:
+                names.remove(me)  # this node; another of the same name stays
+            found += names
+        # A publisher may be seen before its node's name (that comes in its own discovery
+        # message): then wait up to ``wait`` more for the name.
+        named = sorted({f for f in found if "_NODE_NAME_UNKNOWN_" not in f})
+        now = time.monotonic()
+        if named or (now >= end and not found) or now >= end + wait:
+            return named or (["a node not yet named"] if found else [])
+        time.sleep(0.05)
+
+
+def other_domain_hint(node: Node) -> str:
+    """'ROS_DOMAIN_ID=N' with N the domain after this node's (not checked to be free)."""
+    dom = node.context.get_domain_id()
+    return f"ROS_DOMAIN_ID={(dom + 1) % 233}"
+
+
+def refuse_second_simulator(node: Node, wait: float) -> None:
+    """UsageError when another lar_sim simulator (or another /clock source) is on the domain:
+    two would fight over /clock and over the winch length commands."""
+    others = clock_sources(node, wait)
+    if others:
+        raise UsageError(
+            f"another simulator is already running on ROS domain {node.context.get_domain_id()}: "
+            f"{', '.join(others)} (named 'simulator' or publishing /clock). Two would fight over "
+            f"/clock and the winch commands: stop it, or start this one on another domain "
+            f"(0..232), e.g. {other_domain_hint(node)} in its environment")

@@ -8,6 +8,10 @@ the publisher's QoS as ``offered_qos_profiles``. log_time is the receive time on
 there is one (1 ns before the first /clock of a sim-time run), else the wall clock; publish_time is the header stamp when the message has one.
 The scenario (when given as parameters) and seed go into ``lar_sim`` metadata. SIGINT/SIGTERM
 finalize the file; after a SIGKILL, ``lar-sim recover`` rebuilds it from its complete chunks.
+
+``output`` is checked before anything is written: an existing MCAP log (a previous run's) is
+replaced, any other existing file only with ``-p force:=true``; a folder, or a folder that
+does not exist, is refused (exit status 2).
 """
 
 from __future__ import annotations
@@ -19,31 +23,37 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..errors import LarSimError
+from ..errors import LarSimError, OutputError, UsageError
 from ..mcap_log import LogWriter
+from ..outputs import check_output_file
 from ..run import metadata
-from .common import check_help, install_signal_handlers, scenario_from_node, steady_clock
+from .common import (check_parameter, install_signal_handlers, refuse, scenario_from_node,
+                     start_node, steady_clock)
 
 OWN = {"output": "run.mcap", "prefixes": ["/lar", "/clock", "/diagnostics", "/rosout"],
-       "time_source": "auto"}  # sim: /clock (1 ns before the first); wall; auto: sim once a /clock is seen
+       "time_source": "auto",  # sim: /clock (1 ns before the first); wall; auto: sim once a /clock is seen
+       "force": False}  # overwrite an existing file that is not an MCAP log
 
 
 class RecorderNode(Node):
     def __init__(self):
         super().__init__("recorder", automatically_declare_parameters_from_overrides=True)
+        scn, own = scenario_from_node(self, OWN, required=False)
+        prefixes = own["prefixes"]
+        if (not isinstance(prefixes, list) or not prefixes
+                or not all(isinstance(x, str) and x.startswith("/") for x in prefixes)):
+            raise UsageError(f"parameter 'prefixes' must be a list of topic prefixes such as "
+                             f"['/lar', '/clock'], got {prefixes!r}")
+        self.prefixes = tuple(prefixes)
+        self.time_source = check_parameter("time_source", own["time_source"],
+                                           choices=("auto", "sim", "wall"))
+        force = check_parameter("force", own["force"], choices=(True, False))
+        if not isinstance(own["output"], str):
+            raise UsageError(f"parameter 'output' must be a file path, got {own['output']!r}")
         try:
-            scn, own = scenario_from_node(self, OWN)
-        except LarSimError:
-            scn, own = None, {k: self.get_parameter(k).value if self.has_parameter(k) else v
-                              for k, v in OWN.items()}
-            for k, v in OWN.items():
-                if not self.has_parameter(k):
-                    self.declare_parameter(k, v)
-                own[k] = self.get_parameter(k).value
-        self.prefixes = tuple(own["prefixes"])
-        self.time_source = own["time_source"]
-        if self.time_source not in ("auto", "sim", "wall"):
-            raise LarSimError(f"time_source must be auto, sim or wall, got {self.time_source!r}")
+            check_output_file(own["output"], force=force, what="parameter 'output'")
+        except OutputError as exc:
+            raise OutputError(str(exc).replace("pass --force", "set -p force:=true")) from None
         self.writer = LogWriter(own["output"])
         if scn is not None:
             self.writer.add_metadata("lar_sim", metadata(scn, scn.seed, recorder=True))
@@ -69,8 +79,8 @@ class RecorderNode(Node):
             from .common import message_class
             try:
                 cls = message_class(type_name)
-            except (ImportError, AttributeError):
-                self.get_logger().warn(f"cannot record {topic}: type {type_name} not installed")
+            except LarSimError as exc:
+                self.get_logger().warn(f"cannot record {topic}: {exc}")
                 self.subs[topic] = None
                 continue
             self.writer.add_topic(topic, type_name, latched)
@@ -110,11 +120,15 @@ class RecorderNode(Node):
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    check_help(argv, "recorder", "lar_sim recorder: /lar topics, /clock, /diagnostics and /rosout "
-               "into a rosbag2-compatible MCAP. Parameters: output:=run.mcap, time_source:=auto|sim|wall, "
-               "and optionally the scenario file (stored as metadata).")
-    rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    node = RecorderNode()
+    try:
+        node = start_node(argv, "recorder", "lar_sim recorder: /lar topics, /clock, /diagnostics "
+                          "and /rosout into a rosbag2-compatible MCAP. Parameters: output:=run.mcap, "
+                          "force:=true (overwrite a file that is not an MCAP log), "
+                          "time_source:=auto|sim|wall, and optionally the scenario file (stored as "
+                          "metadata).", RecorderNode,
+                          signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    except LarSimError as exc:
+        return refuse("recorder", exc)
     stop = {"now": False}
 
     def on_stop():

@@ -1,15 +1,21 @@
 """Replay: republish an MCAP log with its original timing scaled by a rate, /clock included.
 
-``ros2 run lar_sim replay run.mcap [--rate R] [--topics T ...]``
+``ros2 run lar_sim replay run.mcap [--rate R] [--topics T ...] [--no-clock | --clock-anyway]``
 
 Each channel is republished with its recorded QoS durability (latched topics stay latched), the
 CDR bytes exactly as logged, in log-time order; message i goes out at wall time
 (log_time_i - log_time_0) / R after the start. The log's own /clock messages drive sim time.
+
+Where another node already publishes /clock (a simulator, another replay) two clock sources
+would make sim time jump back and forth: replay looks for one for ``--discovery-wait`` seconds
+and refuses (exit status 2) unless told ``--no-clock`` (replay without /clock) or
+``--clock-anyway``.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
@@ -23,6 +29,11 @@ def load(path, topics=None):
     f, reader = open_reader(path)
     with f:
         summary = reader.get_summary()
+        if topics:
+            missing = sorted(set(topics) - {ch.topic for ch in summary.channels.values()})
+            if missing:
+                raise LarSimError(f"--topics: {', '.join(missing)} not in {path} (it has "
+                                  f"{', '.join(sorted({c.topic for c in summary.channels.values()}))})")
         channels = {}
         for ch in summary.channels.values():
             if topics and ch.topic not in topics:
@@ -42,7 +53,7 @@ def load(path, topics=None):
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    from rclpy.utilities import remove_ros_args
+    from .common import DISCOVERY_WAIT, check_domain_env, non_ros_args
 
     ap = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
     ap.add_argument("log", help="MCAP log written by lar_sim (or rosbag2)")
@@ -50,32 +61,60 @@ def main(argv=None):
     ap.add_argument("--topics", nargs="*", help="only these topics")
     ap.add_argument("--wait", type=float, default=2.0, metavar="S",
                     help="wait up to S seconds for every topic to have a subscriber before starting")
-    args = ap.parse_args(remove_ros_args(argv)[1:])
-    if not args.rate > 0:
-        print(f"replay: error: --rate must be > 0, got {args.rate}", file=sys.stderr)
-        return 2
+    clock = ap.add_mutually_exclusive_group()
+    clock.add_argument("--no-clock", action="store_true", help="do not republish the log's /clock")
+    clock.add_argument("--clock-anyway", action="store_true",
+                       help="republish /clock even where another node publishes it")
+    ap.add_argument("--discovery-wait", type=float, default=DISCOVERY_WAIT, metavar="S",
+                    help="look for another /clock publisher for S seconds before starting")
     try:
+        args = ap.parse_args(non_ros_args(argv))
+        for name in ("rate", "wait", "discovery_wait"):
+            v = getattr(args, name)
+            if not (math.isfinite(v) and (v > 0 if name == "rate" else v >= 0)):
+                raise LarSimError(f"--{name.replace('_', '-')} must be a finite number "
+                                  f"{'> 0' if name == 'rate' else '>= 0'}, got {v}")
+        check_domain_env()
         channels, msgs = load(args.log, set(args.topics) if args.topics else None)
+        if args.no_clock:
+            channels = {cid: c for cid, c in channels.items() if c[0] != "/clock"}
+            msgs = [m for m in msgs if m[1] in channels]
     except LarSimError as exc:
         print(f"replay: error: {exc}", file=sys.stderr)
         return 2
     import rclpy
     from rclpy.node import Node
 
-    from .common import LATCHED_QOS, STATE_QOS, message_class
+    from .common import LATCHED_QOS, STATE_QOS, clock_sources, message_class, other_domain_hint
 
     rclpy.init(args=argv)
     node = Node("replay")
-    pubs = {cid: node.create_publisher(message_class(tn), topic, LATCHED_QOS if latched else STATE_QOS)
-            for cid, (topic, tn, latched) in channels.items()}
-    # Let subscribers (a recorder, say) discover and match every publisher before the first
-    # message, or give up after --wait seconds.
-    deadline = time.monotonic() + max(args.wait, 0.0)
-    while time.monotonic() < deadline and not all(p.get_subscription_count() > 0 for p in pubs.values()):
-        rclpy.spin_once(node, timeout_sec=0.05)
-    time.sleep(0.2)
-    node.get_logger().info(f"replaying {len(msgs)} messages at {args.rate}x")
     try:
+        if not args.clock_anyway and any(c[0] == "/clock" for c in channels.values()):
+            others = clock_sources(node, args.discovery_wait, simulators=False)
+            if others:
+                raise LarSimError(
+                    f"/clock is already published on ROS domain {node.context.get_domain_id()} by "
+                    f"{', '.join(others)}; a second clock source would make sim time jump. Stop "
+                    f"it, replay on another domain ({other_domain_hint(node)}), replay without "
+                    f"/clock (--no-clock), or publish it anyway (--clock-anyway)")
+        pubs = {cid: node.create_publisher(message_class(tn), topic,
+                                           LATCHED_QOS if latched else STATE_QOS)
+                for cid, (topic, tn, latched) in channels.items()}
+    except LarSimError as exc:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        print(f"replay: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        # Let subscribers (a recorder, say) discover and match every publisher before the first
+        # message, or give up after --wait seconds.
+        deadline = time.monotonic() + args.wait
+        while time.monotonic() < deadline and not all(p.get_subscription_count() > 0
+                                                      for p in pubs.values()):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        time.sleep(0.2)
+        node.get_logger().info(f"replaying {len(msgs)} messages at {args.rate}x")
         if msgs:
             t0_log = msgs[0][0]
             t0 = time.perf_counter()
@@ -88,7 +127,7 @@ def main(argv=None):
             node.get_logger().info(f"replayed {len(msgs)} messages in "
                                    f"{time.perf_counter() - t0:.3f} s")
         time.sleep(0.5)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
         node.destroy_node()

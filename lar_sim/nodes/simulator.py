@@ -12,6 +12,11 @@ Clock modes (parameter ``clock``):
 - ``lockstep``: after publishing period k the simulator waits for one command from every
   controller before it advances; a controller silent for ``lockstep_timeout`` wall seconds is
   dropped from the wait (its winch then holds). Results do not depend on the machine's load.
+
+One simulator per ROS domain: at start-up it waits ``discovery_wait`` wall seconds for the
+graph and refuses to start (exit status 2) where another node named 'simulator', or any other
+/clock publisher, is already on the domain. Bad parameters are refused the same way.
+Interrupted before ``stop_time`` (when set), it says where it stopped and exits 130.
 """
 
 from __future__ import annotations
@@ -30,28 +35,29 @@ from ..errors import LarSimError
 from ..geometry import focal_plane_basis, pointing_of
 from ..model import build
 from ..simulation import Simulation
-from .common import (LATCHED_QOS, LATEST_QOS, STATE_QOS, check_help, message_class,
-                     scenario_from_node, steady_clock)
+from .common import (DISCOVERY_WAIT, LATCHED_QOS, LATEST_QOS, STATE_QOS, check_parameter,
+                     message_class, refuse, refuse_second_simulator, scenario_from_node,
+                     start_node, steady_clock)
 
 OWN = {"clock": "realtime", "real_time_factor": 1.0, "stop_time": 0.0, "lockstep_timeout": 2.0,
-       "max_catchup": 5, "controllers": True, "wait_for_recorder": False}
+       "max_catchup": 5, "controllers": True, "wait_for_recorder": False,
+       "discovery_wait": DISCOVERY_WAIT}
+CLOCKS = ("realtime", "fast", "lockstep")
 
 
 class SimulatorNode(Node):
     def __init__(self):
         super().__init__("simulator", automatically_declare_parameters_from_overrides=True)
         self.scn, own = scenario_from_node(self, OWN)
-        self.mode = own["clock"]
-        if self.mode not in ("realtime", "fast", "lockstep"):
-            raise LarSimError(f"clock must be realtime, fast or lockstep, got {self.mode!r}")
-        self.rtf_target = float(own["real_time_factor"])
-        self.duration = float(own["stop_time"])
-        self.lockstep_timeout = float(own["lockstep_timeout"])
-        self.max_catchup = int(own["max_catchup"])
-        if self.max_catchup < 1:
-            raise LarSimError(f"max_catchup must be at least 1 period, got {self.max_catchup}")
-        self.expect_commands = bool(own["controllers"])
-        self.wait_for_recorder = bool(own["wait_for_recorder"])
+        self.mode = check_parameter("clock", own["clock"], choices=CLOCKS)
+        self.rtf_target = check_parameter("real_time_factor", own["real_time_factor"], above=0)
+        self.duration = check_parameter("stop_time", own["stop_time"], low=0)
+        self.lockstep_timeout = check_parameter("lockstep_timeout", own["lockstep_timeout"], above=0)
+        self.max_catchup = check_parameter("max_catchup", own["max_catchup"], integer=True, low=1)
+        self.expect_commands = check_parameter("controllers", own["controllers"], choices=(True, False))
+        self.wait_for_recorder = check_parameter("wait_for_recorder", own["wait_for_recorder"],
+                                                 choices=(True, False))
+        refuse_second_simulator(self, check_parameter("discovery_wait", own["discovery_wait"], low=0))
         self.model = build(self.scn)
         eq = statics.equilibrium(self.model)
         from ..turbulence import wind_for
@@ -232,16 +238,18 @@ class SimulatorNode(Node):
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    check_help(argv, "simulator", "lar_sim simulator node: publishes the aerostat system's state, "
-               "takes /lar/tether_<i>/length_cmd. Parameters: the scenario file (--ros-args "
-               "--params-file config/triple_sphere.yaml) and clock:=realtime|fast|lockstep, "
-               "real_time_factor, stop_time (simulated seconds; 0 = run until stopped), "
-               "lockstep_timeout, max_catchup (realtime: most periods computed per tick), controllers, "
-               "wait_for_recorder.")
-    rclpy.init(args=argv)
-    node = None
     try:
-        node = SimulatorNode()
+        node = start_node(
+            argv, "simulator", "lar_sim simulator node: publishes the aerostat system's state, "
+            "takes /lar/tether_<i>/length_cmd. Parameters: the scenario file (--ros-args "
+            "--params-file config/triple_sphere.yaml) and clock:=realtime|fast|lockstep, "
+            "real_time_factor (> 0), stop_time (simulated seconds; 0 = run until stopped), "
+            "lockstep_timeout, max_catchup (realtime: most periods computed per tick), controllers, "
+            "wait_for_recorder, discovery_wait (seconds to look for another simulator on the "
+            "domain before starting).", SimulatorNode)
+    except LarSimError as exc:
+        return refuse("simulator", exc)
+    try:
         while rclpy.ok() and not node.done:
             rclpy.spin_once(node, timeout_sec=0.1)
         # Let subscribers drain the last messages before leaving.
@@ -249,15 +257,18 @@ def main(argv=None):
         while rclpy.ok() and time.perf_counter() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
     except LarSimError as exc:
-        print(f"simulator: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"simulator: error at t = {node.sim.t:.3f} s: {exc}", file=sys.stderr)
+        return 1
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
-        if node is not None:
-            node.destroy_node()
+        node.destroy_node()
         if rclpy.ok():
             rclpy.try_shutdown()
+    if not node.done and node.duration > 0:  # a run cut short is not a success
+        print(f"simulator: interrupted at t = {node.sim.t:.3f} s of {node.duration:g} s",
+              file=sys.stderr)
+        return 130
     return 0
 
 

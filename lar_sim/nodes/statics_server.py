@@ -3,7 +3,8 @@
 ``ros2 run lar_sim statics_server --ros-args --params-file config/triple_sphere.yaml``
 
 - service ``/lar/statics/compute`` (nav_msgs/srv/GetPlan): request.goal = desired payload pose
-  in ``world``; request.tolerance = CP force tolerance of Eq. 3.13 [N] (0: the scenario's);
+  in ``world`` (frame_id 'world', or '' for world; any other frame is refused: there is no
+  transform tree to bring it into world); request.tolerance = CP force tolerance of Eq. 3.13 [N] (0: the scenario's);
   response.plan = the equilibrium shape, one PoseStamped per body and node, frame_id naming it:
   ``payload``, ``aerostat``, ``tether_<i>/node_<k>`` (k = 0 at the winch .. n at the CP) and
   ``leash/node_<k>`` (0 at the payload .. at the aerostat): 2 + n_t (n_ts + 1) + n_ls + 1
@@ -15,8 +16,8 @@
   ``/lar/cp_setpoint`` (transient-local) from the current setpoint to the new CP along a great
   circle with a trapezoidal rate profile (``pointing.slew_rate_deg_s``,
   ``pointing.slew_acceleration_deg_s2``, sim time). A request outside the workspace, off the
-  focal sphere or non-finite is rejected with its reason on the log and /diagnostics; the
-  previous setpoint stays.
+  focal sphere, non-finite or in another frame than world is rejected with its reason on the
+  log and /diagnostics; the previous setpoint stays.
 """
 
 from __future__ import annotations
@@ -35,6 +36,14 @@ from ..model import build
 from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node, spin_main
 
 OWN: dict = {}
+FRAMES = ("world", "")  # '' = world
+
+
+def check_frame(header) -> None:
+    """LarSimError unless the pose is in world ('' taken as world)."""
+    if header.frame_id not in FRAMES:
+        raise LarSimError(f"frame_id {header.frame_id!r} is not accepted: give the pose in "
+                          "'world' (or '' for world)")
 
 
 def plan_poses(t: float, model, eq) -> list[dict]:
@@ -135,14 +144,18 @@ class StaticsServerNode(Node):
             raise LarSimError(f"CP at {r:.1f} m from the reflector centre is off the focal sphere "
                               f"(R = {R:g} m, accepted 0.8 R .. 1.2 R)")
         check_pointing(za, az, self.scn.pointing.max_zenith_deg)
+        if not (math.isfinite(tolerance) and tolerance >= 0):
+            raise LarSimError(f"tolerance must be a finite force >= 0 N (0: the scenario's), "
+                              f"got {tolerance}")
         model = self.model
-        if tolerance and tolerance > 0:
+        if tolerance > 0:
             model = build(self.scn.with_overrides(**{"statics.force_tolerance": float(tolerance)}))
         eq = statics.refine(model, statics.fitzsimmons(model, cp))
         return model, eq
 
     def on_compute(self, request, response):
         try:
+            check_frame(request.goal.header)
             model, eq = self.solve(request.goal.pose.position, request.tolerance)
         except LarSimError as exc:
             self.reject(str(exc))
@@ -158,6 +171,11 @@ class StaticsServerNode(Node):
         return response
 
     def on_pointing(self, msg):
+        try:
+            check_frame(msg.header)
+        except LarSimError as exc:
+            self.reject(str(exc))
+            return
         p = msg.pose.position
         goal = self.path[1] if self.path is not None else self.setpoint
         if np.all(np.isfinite([p.x, p.y, p.z])) and np.linalg.norm(np.array([p.x, p.y, p.z]) - goal) < 1e-3:
