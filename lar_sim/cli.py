@@ -137,7 +137,7 @@ def cmd_bringup(args) -> int:
     from .bringup import bringup
 
     return bringup(args.scenario, args.duration, args.out, args.clock, law=args.law,
-                   real_time_factor=args.real_time_factor)
+                   real_time_factor=args.real_time_factor, force=args.force)
 
 
 def cmd_bench_realtime(args) -> int:
@@ -236,6 +236,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--clock", default="lockstep", choices=["realtime", "fast", "lockstep"])
     s.add_argument("--law", default="", help="controller law (pid, scheduled); default: scenario")
     s.add_argument("--real-time-factor", type=float, default=1.0)
+    s.add_argument("--force", action="store_true",
+                   help="overwrite --out even if it exists and is not an MCAP log")
     s.set_defaults(func=cmd_bringup)
 
     s = sub.add_parser("bench-realtime", help="deadline misses of the real-time node graph")

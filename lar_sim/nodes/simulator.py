@@ -191,8 +191,12 @@ class SimulatorNode(Node):
             # Start once every controller's command publisher has been discovered.
             ready = all(self.count_publishers(msgs.length_cmd_topic(i)[0]) > 0
                         for i in range(self.n)) or not self.expect_commands
-            if self.wait_for_recorder:  # every state topic matched (the recorder subscribes all)
-                ready = ready and all(p.get_subscription_count() > 0 for p in self._pubs.values())
+            if self.wait_for_recorder:
+                # Every state topic matched, and the recorder subscribed to every controller's
+                # commands too (ours and its subscription), or it misses their first answers.
+                ready = (ready and all(p.get_subscription_count() > 0 for p in self._pubs.values())
+                         and all(self.count_subscribers(msgs.length_cmd_topic(i)[0]) >= 2
+                                 for i in range(self.n) if self.expect_commands))
             if not ready and now - getattr(self, "_last_wait_log", 0.0) > 2.0:
                 self._last_wait_log = now
                 unmatched = [t for t, p in self._pubs.items() if p.get_subscription_count() == 0]
