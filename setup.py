@@ -2,14 +2,14 @@
 
 from glob import glob
 
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = "lar_sim"
 
 setup(
     name=package_name,
     version="0.1.0",
-    packages=["lar_sim", "lar_sim.nodes", "lar_control"],
+    packages=find_packages(include=["lar_sim", "lar_sim.*", "lar_control", "lar_control.*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
@@ -31,9 +31,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "lar-sim = lar_sim.cli:main",
+            "lar-sim = lar_sim.tools.cli:main",
             "simulator = lar_sim.nodes.simulator:main",
-            "winch_controller = lar_control.node:main",
+            "winch_controller = lar_sim.nodes.winch_controller:main",
             "statics_server = lar_sim.nodes.statics_server:main",
             "recorder = lar_sim.nodes.recorder:main",
             "replay = lar_sim.nodes.replay:main",

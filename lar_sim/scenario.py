@@ -16,7 +16,7 @@ from pathlib import Path
 
 import yaml
 
-from .errors import ScenarioError
+from lar_sim.errors import ScenarioError
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 from lar_sim import scenario as scenario_mod
-from lar_sim.bringup import check_arguments
+from lar_sim.tools.bringup import check_arguments
 from lar_sim.errors import UsageError
-from lar_sim.outputs import check_output_file
+from lar_sim.io.outputs import check_output_file
 
 ARGUMENTS = {"scenario": "", "clock": "lockstep", "duration": "0.0", "out": "", "law": "",
              "force": "false"}  # "" scenario: the installed triple_sphere.yaml

@@ -11,9 +11,11 @@ from mcap.exceptions import EndOfFile
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import Writer
 
-from lar_sim import cli, mcap_log, report, report_summary, rosmsg, scenario
+from lar_sim import scenario
 from lar_sim.errors import LogError, OutputError
-from lar_sim.run import simulate
+from lar_sim.io import mcap_log, rosmsg
+from lar_sim.tools import cli, report, report_summary
+from lar_sim.tools.run import simulate
 
 VEC = "geometry_msgs/msg/Vector3Stamped"
 

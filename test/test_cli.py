@@ -6,14 +6,13 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, cli_env
 
-from lar_sim import mcap_log, messages
+from lar_sim.io import mcap_log, messages
 
 
 def run_cli(*args, check=True):
-    p = subprocess.run([sys.executable, "-m", "lar_sim.cli", *args], capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "lar_sim.tools.cli", *args], capture_output=True,
                        text=True, env=cli_env(), cwd=ROOT, timeout=600)
     if check and p.returncode != 0:
         raise AssertionError(f"lar-sim {' '.join(args)} failed:\n{p.stdout}\n{p.stderr}")
@@ -97,7 +96,8 @@ def test_log_round_trip_through_rclpy_types(tmp_path):
     """Bytes we encode deserialize with rclpy's own type support to the same values."""
     rclpy_ser = pytest.importorskip("rclpy.serialization")
     from geometry_msgs.msg import PoseStamped
-    from lar_sim import rosmsg
+
+    from lar_sim.io import rosmsg
     d = messages.pose_stamped(12.345, [1.0, -2.0, 500.0])
     m = rclpy_ser.deserialize_message(rosmsg.encode("geometry_msgs/msg/PoseStamped", d), PoseStamped)
     assert (m.header.stamp.sec, m.header.stamp.nanosec) == (12, 345_000_000)

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from lar_control import GainSchedule, WinchPID
-from lar_sim import model as model_mod
 from lar_sim import scenario, statics
-from lar_sim.report import load_run, summarize_run
-from lar_sim.run import simulate
-from lar_sim.stability import continuous_modes, sampled_modes
+from lar_sim.physics import model as model_mod
+from lar_sim.simulation.stability import continuous_modes, sampled_modes
+from lar_sim.tools.report import load_run, summarize_run
+from lar_sim.tools.run import simulate
 
 THESIS_GAINS = {0.0: (2.0, 5.0, 5.0), 60.0: (4.0, 1.0, 1.0)}  # Section 4.2.9 (kd [s], kp, ki [1/s])
 

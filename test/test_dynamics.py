@@ -4,13 +4,15 @@ import math
 
 import numpy as np
 import pytest
-
-from lar_sim import dynamics, model as model_mod, statics
-from lar_sim.environment import WindField
-from lar_sim.integrators import rk4_boundary_radius, rk4_step
-from lar_sim.simulation import Simulation
-from lar_sim.validate import open_loop_drift
 from conftest import TABLE_3_3
+
+from lar_sim import statics
+from lar_sim.physics import dynamics
+from lar_sim.physics import model as model_mod
+from lar_sim.physics.environment import WindField
+from lar_sim.simulation.integrators import rk4_boundary_radius, rk4_step
+from lar_sim.simulation.stepping import Simulation
+from lar_sim.tools.validate import open_loop_drift
 
 
 @pytest.mark.parametrize("za,az", TABLE_3_3)

@@ -22,7 +22,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lar_sim import cli, scenario
+from lar_sim import scenario
+from lar_sim.tools import cli
 
 BASE = scenario.to_dict(scenario.load("triple_sphere"))
 TRIED = {"scenario": 0, "cli": 0}

@@ -7,14 +7,14 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT, cli_env
 
-from lar_sim import cli, scenario
+from lar_sim import scenario
+from lar_sim.tools import cli
 
 
 def lar(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "lar_sim.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "lar_sim.tools.cli", *args], capture_output=True,
                           text=True, env=cli_env(), cwd=cwd, timeout=600)
 
 

@@ -16,7 +16,6 @@ import types
 from pathlib import Path
 
 import pytest
-
 from rosproc import ROOT, Procs, isolate_domain, scenario_file, wait_for
 
 BASE = isolate_domain()
@@ -74,7 +73,7 @@ def run(procs, cmd, log: Path, timeout: float = 60.0) -> tuple[int, str]:
 
 
 def cli(*args) -> list[str]:
-    return [sys.executable, "-m", "lar_sim.cli", *args]
+    return [sys.executable, "-m", "lar_sim.tools.cli", *args]
 
 
 def node_cmd(module, params_file, *params) -> list[str]:
@@ -135,7 +134,7 @@ def test_replay_refuses_a_second_clock_source(procs, probe, tmp_path):
     --no-clock or --clock-anyway it replays. Bad arguments are refused before ROS starts."""
     from rosgraph_msgs.msg import Clock
 
-    from lar_sim.run import simulate
+    from lar_sim.tools.run import simulate
     log = tmp_path / "short.mcap"
     simulate(scenario_mod.load("triple_sphere"), 0.5, control=False, out=log, progress=False)
     replay = [sys.executable, "-m", "lar_sim.nodes.replay", str(log), "--wait", "0"]
@@ -206,7 +205,7 @@ def test_bringup_stops_when_a_child_fails(procs, probe, tmp_path):
                     tmp_path / "bringup.log")
     assert wait_for(lambda: clock["t"] > 1.0, 90, spin=probe.spin), (tmp_path / "bringup.log").read_text()
     kids = child_pids(b.pid)
-    victim = next(pid for pid, cmd in kids.items() if "lar_control.node" in cmd and "tether:=2" in cmd)
+    victim = next(pid for pid, cmd in kids.items() if "lar_sim.nodes.winch_controller" in cmd and "tether:=2" in cmd)
     os.kill(victim, signal.SIGKILL)
     rc = b.wait(60)
     text = (tmp_path / "bringup.log").read_text()
@@ -225,7 +224,7 @@ def test_bringup_stops_when_a_child_fails(procs, probe, tmp_path):
 # -- 4. node parameters ---------------------------------------------------------------------
 
 CFG = ROOT / "config" / "triple_sphere.yaml"
-SIM, CTRL = "lar_sim.nodes.simulator", "lar_control.node"
+SIM, CTRL = "lar_sim.nodes.simulator", "lar_sim.nodes.winch_controller"
 REC, SS = "lar_sim.nodes.recorder", "lar_sim.nodes.statics_server"
 NUMBER = "must be a finite number"
 BAD_PARAMETERS = [

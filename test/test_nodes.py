@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-
 from rosproc import TURBULENT, Procs, isolate_domain, scenario_file, wait_for
 
 isolate_domain()
@@ -19,7 +18,7 @@ rclpy = pytest.importorskip("rclpy")
 
 from lar_sim import mcap_log  # noqa: E402
 from lar_sim import scenario as scenario_mod  # noqa: E402
-from lar_sim.run import simulate  # noqa: E402
+from lar_sim.tools.run import simulate  # noqa: E402
 
 
 @pytest.fixture
@@ -54,7 +53,7 @@ def series(path, topic):
 
 
 def bringup(procs, scenario, duration, out, *extra, clock="lockstep", log=None):
-    cmd = [sys.executable, "-m", "lar_sim.cli", "bringup", str(scenario), "--duration", str(duration),
+    cmd = [sys.executable, "-m", "lar_sim.tools.cli", "bringup", str(scenario), "--duration", str(duration),
            "--clock", clock, *extra]
     if out is not None:
         cmd += ["--out", str(out)]
@@ -110,8 +109,9 @@ def test_statics_service_and_pointing_request(procs, probe, tmp_path):
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.srv import GetPlan
     from sensor_msgs.msg import JointState
-    from lar_sim.geometry import desired_cp
+
     from lar_sim.nodes.common import LATCHED_QOS
+    from lar_sim.physics.geometry import desired_cp
     cfg = scenario_file(tmp_path)
     procs.node("lar_sim.nodes.statics_server", cfg, log=tmp_path / "ss.log")
     eqs, sps = [], []
@@ -220,16 +220,16 @@ def test_faults_and_bad_input(procs, probe, tmp_path):
     negative and huge length commands are rejected (never applied); an out-of-workspace pointing
     is rejected with its reason and the setpoint stays; a SIGKILLed recorder leaves a
     recoverable file, a SIGINTed one a finalized file."""
-    from std_msgs.msg import Float64
-    from sensor_msgs.msg import JointState
     from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
     cfg = scenario_file(tmp_path)
     killed = tmp_path / "killed.mcap"
     clean = tmp_path / "clean.mcap"
     rec_kill = procs.node("lar_sim.nodes.recorder", cfg, f"output:={killed}", log=tmp_path / "r1.log")
     rec_int = procs.node("lar_sim.nodes.recorder", cfg, f"output:={clean}", log=tmp_path / "r2.log")
     procs.node("lar_sim.nodes.statics_server", cfg, "use_sim_time:=true", log=tmp_path / "ss.log")
-    ctrl = [procs.node("lar_control.node", cfg, f"tether:={i}", "mode:=timer", "use_sim_time:=true",
+    ctrl = [procs.node("lar_sim.nodes.winch_controller", cfg, f"tether:={i}", "mode:=timer", "use_sim_time:=true",
                        log=tmp_path / f"c{i}.log") for i in (1, 2, 3)]
     sim = procs.node("lar_sim.nodes.simulator", cfg, "clock:=realtime", log=tmp_path / "sim.log")
     seen, dsub = _diagnostics_watcher(probe)
@@ -326,7 +326,8 @@ def test_repointing_0_to_30_degrees(procs, probe, tmp_path):
     (the final position within 5 cm, the last 5 s within 1 cm of the setpoint). About 190 s
     simulated: `make test-long`."""
     from geometry_msgs.msg import PoseStamped
-    from lar_sim.geometry import desired_cp
+
+    from lar_sim.physics.geometry import desired_cp
     scn_path = scenario_file(tmp_path, **{"      start_delay: 20.0": "      start_delay: 1.0",
                                           "      gain_ramp_time: 100.0": "      gain_ramp_time: 5.0"})
     log = tmp_path / "repoint.mcap"

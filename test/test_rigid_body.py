@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from lar_sim.geometry import rotation_zyx, rotation_zyz
-from lar_sim.integrators import rk4_step
 from lar_sim.physics import rotations as rot
+from lar_sim.physics.geometry import rotation_zyx, rotation_zyz
 from lar_sim.physics.rigid_body import RigidBody
+from lar_sim.simulation.integrators import rk4_step
 
 
 def integrate(f, y, h, n, every=1):

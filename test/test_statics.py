@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-
-from lar_sim import model as model_mod
-from lar_sim import statics
-from lar_sim.statics import _SegmentMarch, catenary
 from conftest import TABLE_3_3
+
+from lar_sim import statics
+from lar_sim.physics import model as model_mod
+from lar_sim.statics.fitzsimmons import _SegmentMarch, catenary
 
 
 @pytest.mark.parametrize("za,az", TABLE_3_3)
@@ -51,7 +51,7 @@ def _tension_at_arc(H, V, w, s, L0, EA):
 def _chain_vs_catenary(scn, segments):
     """Max |chain - closed form| segment tension [N] of the no-wind equilibrium's tethers, and the
     predicted chord-versus-arc offset EA (w l0 / T)^2 / 24 [N] for that discretization."""
-    from lar_sim.numerics import newton
+    from lar_sim.statics.numerics import newton
 
     calm = scn.with_overrides(**{"wind.speed": 0.0, "tether.segments": segments})
     m = model_mod.build(calm)

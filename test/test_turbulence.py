@@ -4,9 +4,14 @@ import numpy as np
 import pytest
 from scipy.signal import csd, welch
 
-from lar_sim.environment import MeanWind
-from lar_sim.turbulence import (GustField, high_altitude_sigma, iec_coherence, mil_hdbk_1797,
-                                 von_karman_psd)
+from lar_sim.physics.environment import MeanWind
+from lar_sim.physics.turbulence import (
+    GustField,
+    high_altitude_sigma,
+    iec_coherence,
+    mil_hdbk_1797,
+    von_karman_psd,
+)
 
 WIND = MeanWind(10.0, 500.0, 0.19, np.array([-1.0, 0.0, 0.0]))  # 180 deg, Eq. 3.17
 

@@ -5,9 +5,9 @@ import json
 import pytest
 
 from lar_sim import scenario
-from lar_sim.report import write_report
-from lar_sim.run import simulate
-from lar_sim.validate import print_table, validate
+from lar_sim.tools.report import write_report
+from lar_sim.tools.run import simulate
+from lar_sim.tools.validate import print_table, validate
 
 
 def test_quick_reproductions_fall_in_their_bands():

@@ -15,8 +15,8 @@ import yaml
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import scenario as scenario_mod
-from ..errors import LarSimError, UsageError
+from lar_sim import scenario as scenario_mod
+from lar_sim.errors import LarSimError, UsageError
 
 # Parameters that every rclpy node has, or that belong to a node rather than to the physics.
 _ROS_BUILTIN = ("use_sim_time", "start_type_description_service")

@@ -23,12 +23,17 @@ import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from ..errors import LarSimError, OutputError, UsageError
-from ..mcap_log import LogWriter
-from ..outputs import check_output_file
-from ..run import metadata
-from .common import (check_parameter, install_signal_handlers, refuse, scenario_from_node,
-                     start_node, steady_clock)
+from lar_sim.errors import LarSimError, OutputError, UsageError
+from lar_sim.io.mcap_log import LogWriter, run_metadata
+from lar_sim.io.outputs import check_output_file
+from lar_sim.nodes.common import (
+    check_parameter,
+    install_signal_handlers,
+    refuse,
+    scenario_from_node,
+    start_node,
+    steady_clock,
+)
 
 OWN = {"output": "run.mcap", "prefixes": ["/lar", "/clock", "/diagnostics", "/rosout"],
        "time_source": "auto",  # sim: /clock (1 ns before the first); wall; auto: sim once a /clock is seen
@@ -56,7 +61,7 @@ class RecorderNode(Node):
             raise OutputError(str(exc).replace("pass --force", "set -p force:=true")) from None
         self.writer = LogWriter(own["output"])
         if scn is not None:
-            self.writer.add_metadata("lar_sim", metadata(scn, scn.seed, recorder=True))
+            self.writer.add_metadata("lar_sim", run_metadata(scn, scn.seed, recorder=True))
         self.clock_ns = None
         self.subs = {}
         self.create_timer(0.1, self.discover, clock=steady_clock())
@@ -76,7 +81,7 @@ class RecorderNode(Node):
                              durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                          else DurabilityPolicy.VOLATILE))
             type_name = types[0]
-            from .common import message_class
+            from lar_sim.nodes.common import message_class
             try:
                 cls = message_class(type_name)
             except LarSimError as exc:

@@ -21,8 +21,8 @@ import time
 
 import yaml
 
-from ..errors import LarSimError
-from ..mcap_log import open_reader
+from lar_sim.errors import LarSimError
+from lar_sim.io.mcap_log import open_reader
 
 
 def load(path, topics=None):
@@ -53,7 +53,7 @@ def load(path, topics=None):
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    from .common import DISCOVERY_WAIT, check_domain_env, non_ros_args
+    from lar_sim.nodes.common import DISCOVERY_WAIT, check_domain_env, non_ros_args
 
     ap = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
     ap.add_argument("log", help="MCAP log written by lar_sim (or rosbag2)")
@@ -85,7 +85,13 @@ def main(argv=None):
     import rclpy
     from rclpy.node import Node
 
-    from .common import LATCHED_QOS, STATE_QOS, clock_sources, message_class, other_domain_hint
+    from lar_sim.nodes.common import (
+        LATCHED_QOS,
+        STATE_QOS,
+        clock_sources,
+        message_class,
+        other_domain_hint,
+    )
 
     rclpy.init(args=argv)
     node = Node("replay")

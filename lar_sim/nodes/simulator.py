@@ -28,16 +28,27 @@ import numpy as np
 import rclpy
 from rclpy.node import Node
 
-from .. import messages as msgs
-from .. import rosmsg, statics
-from ..driver import StateEmitter, status_list
-from ..errors import LarSimError
-from ..geometry import focal_plane_basis, pointing_of
-from ..model import build
-from ..simulation import Simulation
-from .common import (DISCOVERY_WAIT, LATCHED_QOS, LATEST_QOS, STATE_QOS, check_parameter,
-                     message_class, refuse, refuse_second_simulator, scenario_from_node,
-                     start_node, steady_clock)
+from lar_sim import statics
+from lar_sim.errors import LarSimError
+from lar_sim.io import messages as msgs
+from lar_sim.io import rosmsg
+from lar_sim.io.driver import StateEmitter, status_list
+from lar_sim.nodes.common import (
+    DISCOVERY_WAIT,
+    LATCHED_QOS,
+    LATEST_QOS,
+    STATE_QOS,
+    check_parameter,
+    message_class,
+    refuse,
+    refuse_second_simulator,
+    scenario_from_node,
+    start_node,
+    steady_clock,
+)
+from lar_sim.physics.geometry import focal_plane_basis, pointing_of
+from lar_sim.physics.model import build
+from lar_sim.simulation.stepping import Simulation
 
 OWN = {"clock": "realtime", "real_time_factor": 1.0, "stop_time": 0.0, "lockstep_timeout": 2.0,
        "max_catchup": 5, "controllers": True, "wait_for_recorder": False,
@@ -60,7 +71,7 @@ class SimulatorNode(Node):
         refuse_second_simulator(self, check_parameter("discovery_wait", own["discovery_wait"], low=0))
         self.model = build(self.scn)
         eq = statics.equilibrium(self.model)
-        from ..turbulence import wind_for
+        from lar_sim.physics.turbulence import wind_for
         span = self.duration if self.duration > 0 else 3600.0  # gusts repeat after the span
         wind = wind_for(self.model, eq.positions, span, self.scn.seed)
         self.sim = Simulation(self.model, eq, wind=wind)

@@ -28,12 +28,20 @@ import sys
 import numpy as np
 from rclpy.node import Node
 
-from .. import messages as msgs
-from .. import rosmsg, statics
-from ..errors import LarSimError
-from ..geometry import check_pointing, pointing_of
-from ..model import build
-from .common import LATCHED_QOS, STATE_QOS, message_class, scenario_from_node, spin_main
+from lar_sim import statics
+from lar_sim.errors import LarSimError
+from lar_sim.io import messages as msgs
+from lar_sim.io import rosmsg
+from lar_sim.nodes.common import (
+    LATCHED_QOS,
+    STATE_QOS,
+    message_class,
+    scenario_from_node,
+    spin_main,
+)
+from lar_sim.physics.geometry import check_pointing, pointing_of
+from lar_sim.physics.model import build
+from lar_sim.simulation.slew import SlewPath
 
 OWN: dict = {}
 FRAMES = ("world", "")  # '' = world
@@ -58,42 +66,6 @@ def plan_poses(t: float, model, eq) -> list[dict]:
     return out
 
 
-def slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
-    """Great-circle interpolation between two points (radius interpolated linearly)."""
-    ra, rb = np.linalg.norm(a), np.linalg.norm(b)
-    ua, ub = a / ra, b / rb
-    omega = math.acos(max(-1.0, min(1.0, float(ua @ ub))))
-    if omega < 1e-12:
-        u = ua
-    else:
-        u = (math.sin((1 - s) * omega) * ua + math.sin(s * omega) * ub) / math.sin(omega)
-    return (ra + (rb - ra) * s) * u
-
-
-def trapezoid_duration(angle: float, rate: float, accel: float) -> float:
-    """Time to slew ``angle`` with a trapezoidal (or triangular) rate profile."""
-    t_ramp = rate / accel
-    if angle <= rate * t_ramp:  # triangular: never reaches the full rate
-        return 2.0 * math.sqrt(angle / accel)
-    return angle / rate + t_ramp
-
-
-def trapezoid_angle(t: float, angle: float, rate: float, accel: float) -> float:
-    """Angle covered after t seconds of a rest-to-rest trapezoidal slew (clamped to [0, angle])."""
-    if t <= 0:
-        return 0.0
-    T = trapezoid_duration(angle, rate, accel)
-    if t >= T:
-        return angle
-    peak = min(rate, math.sqrt(angle * accel))
-    t_ramp = peak / accel
-    if t < t_ramp:
-        return 0.5 * accel * t * t
-    if t > T - t_ramp:
-        return angle - 0.5 * accel * (T - t) ** 2
-    return 0.5 * peak * t_ramp + peak * (t - t_ramp)
-
-
 class StaticsServerNode(Node):
     def __init__(self):
         super().__init__("statics_server", automatically_declare_parameters_from_overrides=True)
@@ -113,7 +85,8 @@ class StaticsServerNode(Node):
         self.setpoint = eq.desired_cp.copy()
         self.publish_equilibrium(eq)
         self.publish_setpoint(self.setpoint)
-        self.path = None  # (start, end, t_start, angle [deg])
+        self.path = None  # the SlewPath being followed
+        self.pending = None  # (start, end) of a path that starts at the next timer tick
         self.slew = (self.scn.pointing.slew_rate_deg_s, self.scn.pointing.slew_acceleration_deg_s2)
         self.create_timer(1.0 / self.scn.pointing.setpoint_rate, self.on_timer)
         self.get_logger().info(f"initial pointing solved: residual {eq.residual_force:.2e} N")
@@ -177,7 +150,8 @@ class StaticsServerNode(Node):
             self.reject(str(exc))
             return
         p = msg.pose.position
-        goal = self.path[1] if self.path is not None else self.setpoint
+        goal = (self.pending[1] if self.pending is not None
+                else self.path.end if self.path is not None else self.setpoint)
         if np.all(np.isfinite([p.x, p.y, p.z])) and np.linalg.norm(np.array([p.x, p.y, p.z]) - goal) < 1e-3:
             return  # already going there (a repeated request)
         try:
@@ -186,28 +160,22 @@ class StaticsServerNode(Node):
             self.reject(str(exc))
             return
         self.publish_equilibrium(eq)
-        start, end = self.setpoint.copy(), eq.desired_cp.copy()
-        ang = math.degrees(math.acos(max(-1.0, min(1.0, float(
-            start @ end / (np.linalg.norm(start) * np.linalg.norm(end)))))))
         # The path starts at the first setpoint it publishes: after a solve the node's clock is
         # stale (the /clock messages that came meanwhile are still queued).
-        self.path = (start, end, None, ang)
-        self.get_logger().info(f"re-pointing by {ang:.2f} deg over "
-                               f"{trapezoid_duration(ang, *self.slew):.1f} s")
+        self.pending = (self.setpoint.copy(), eq.desired_cp.copy())
+        path = SlewPath(*self.pending, 0.0, *self.slew)
+        self.get_logger().info(f"re-pointing by {path.angle_deg:.2f} deg over {path.duration:.1f} s")
 
     def on_timer(self):
+        if self.pending is not None:
+            self.path = SlewPath(*self.pending, self.now_s(), *self.slew)
+            self.pending = None
         if self.path is None:
             return
-        start, end, t0, ang = self.path
-        if t0 is None:
-            t0 = self.now_s()
-            self.path = (start, end, t0, ang)
-        done = trapezoid_angle(self.now_s() - t0, ang, *self.slew)
-        s = 1.0 if ang <= 0 else done / ang
-        self.setpoint = slerp(start, end, s)
+        t = self.now_s()
+        self.setpoint = self.path.at(t)
         self.publish_setpoint(self.setpoint)
-        if s >= 1.0:
-            self.setpoint = end
+        if self.path.fraction(t) >= 1.0:
             self.path = None
 
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .rotations import matrix_from_quat, quat_rate
+from lar_sim.physics.rotations import matrix_from_quat, quat_rate
 
 STATE_SIZE = 13
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..geometry import rotation_zyx, rotation_zyz
+from lar_sim.physics.geometry import rotation_zyx, rotation_zyz
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import OutputError
+from lar_sim.errors import OutputError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 

@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import dynamics
-from .environment import WindField
-from .errors import ScenarioError, SimulationError
-from .geometry import cp_error, focal_plane_basis, pointing_of
-from .integrators import rk4_step, stable_step, step_for_period
-from .model import SystemModel
-from .scenario import Winch as WinchConfig
-from .statics import Equilibrium
+from lar_sim.errors import ScenarioError, SimulationError
+from lar_sim.physics import dynamics
+from lar_sim.physics.environment import WindField
+from lar_sim.physics.geometry import cp_error, focal_plane_basis, pointing_of
+from lar_sim.physics.model import SystemModel
+from lar_sim.scenario import Winch as WinchConfig
+from lar_sim.simulation.integrators import rk4_step, stable_step, step_for_period
+from lar_sim.statics import Equilibrium
 
 
 def check_winch_range(cfg: WinchConfig, totals: np.ndarray) -> None:

@@ -17,6 +17,7 @@ definition, or a message whose bytes do not decode.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -25,9 +26,9 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from . import rosmsg
-from .errors import LarSimError, LogError, OutputError
-from .outputs import check_output_file, is_mcap
+from lar_sim.errors import LarSimError, LogError, OutputError
+from lar_sim.io import rosmsg
+from lar_sim.io.outputs import check_output_file, is_mcap
 
 # rosbag2's YAML for a QoS profile (rclcpp enums as integers: history 1 keep_last,
 # reliability 1 reliable, durability 1 transient_local / 2 volatile, liveliness 1 automatic).
@@ -69,6 +70,15 @@ class _Pending:
     def flush(self) -> None:
         pass
 
+
+
+def run_metadata(scn, seed: int, **extra) -> dict:
+    """The ``lar_sim`` metadata record of a run: the scenario (its YAML and its values), the
+    seed, and what the caller adds (control, duration, ...)."""
+    from lar_sim.scenario import to_dict
+
+    return {"scenario_yaml": scn.source_text, "scenario": json.dumps(to_dict(scn)),
+            "seed": seed, "name": scn.name, **extra}
 
 class LogWriter:
     """Writes ROS 2 messages (dicts encoded here, or CDR bytes as received) into an MCAP.

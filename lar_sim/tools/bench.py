@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from . import scenario as scenario_mod
-from . import statics
-from .model import build
-from .simulation import Simulation
+from lar_sim import scenario as scenario_mod
+from lar_sim import statics
+from lar_sim.physics.model import build
+from lar_sim.simulation.stepping import Simulation
 
 _SHIFT = 1500.0
 

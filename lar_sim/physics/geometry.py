@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from .errors import WorkspaceError
-from .scenario import Geometry
+from lar_sim.errors import WorkspaceError
+from lar_sim.scenario import Geometry
 
 
 def rotation_zyx(psi: float, theta: float, phi: float) -> np.ndarray:

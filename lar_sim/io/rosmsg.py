@@ -16,7 +16,7 @@ import re
 import sys
 from pathlib import Path
 
-from .errors import LarSimError
+from lar_sim.errors import LarSimError
 
 _PRIMITIVES = {
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .environment import AirDensity, MeanWind
-from .geometry import winch_positions
-from .scenario import Aerostat, Scenario, Sphere
+from lar_sim.physics.environment import AirDensity, MeanWind
+from lar_sim.physics.geometry import winch_positions
+from lar_sim.scenario import Aerostat, Scenario, Sphere
 
 
 def _frozen(a) -> np.ndarray:

@@ -30,14 +30,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from lar_control import GainSchedule
-
-from . import scenario as scenario_mod
-from . import statics
-from .errors import ScenarioError, UsageError
-from .model import build
-from .run import Progress
-from .simulation import Simulation
-from .stability import sampled_modes
+from lar_sim import scenario as scenario_mod
+from lar_sim import statics
+from lar_sim.errors import ScenarioError, UsageError
+from lar_sim.physics.model import build
+from lar_sim.simulation.stability import sampled_modes
+from lar_sim.simulation.stepping import Simulation
+from lar_sim.tools.run import Progress
 
 
 @dataclass
@@ -87,10 +86,11 @@ def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None =
 
 def _one(args):
     zenith, gains, seed, control, duration, turbulence = args
-    from .run import simulate as sim_run
-    from .report import summarize_run, load_run
     import os
     import tempfile
+
+    from lar_sim.tools.report import load_run, summarize_run
+    from lar_sim.tools.run import simulate as sim_run
 
     scn = turbulent_case(zenith, gains, turbulence)
     with tempfile.TemporaryDirectory() as d:
@@ -184,9 +184,9 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     if not quick and c0:
         # The thesis gives no triple-tether number at 0/0, only "similar magnitude" to the
         # six-tether 0.02 / 0.04 m: reported, and the ordering checked.
-        rows.append(Row(f"Sec. 4.2.9 controlled 0/0 (k_d 2, k_p 5, k_i 5), in plane, median", "~0.02 m",
+        rows.append(Row("Sec. 4.2.9 controlled 0/0 (k_d 2, k_p 5, k_i 5), in plane, median", "~0.02 m",
                         med(c0, key_in), None, "m"))
-        rows.append(Row(f"Sec. 4.2.9 controlled 0/0, out of plane, median", "~0.04 m",
+        rows.append(Row("Sec. 4.2.9 controlled 0/0, out of plane, median", "~0.04 m",
                         med(c0, key_out), None, "m"))
         rows.append(Row("controlled / uncontrolled max error (in plane + out), 0/0, median", "< 1",
                         (med(c0, key_in) + med(c0, key_out)) / (med(u0, key_in) + med(u0, key_out)),
@@ -266,7 +266,7 @@ def main_validate(quick: bool, seeds: int, duration: float, out=None,
                              f"taken after the gains' start delay and ramp ({t_ctrl:g} s), over at "
                              f"least {MIN_WINDOW:g} s; got {duration}")
     if out is not None:
-        from .outputs import check_output_dir
+        from lar_sim.io.outputs import check_output_dir
 
         out = check_output_dir(out)
     turbulence = {}

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import math
 
-from . import messages as msgs
-from .errors import LogError
-from .mcap_log import read_messages
+from lar_sim.errors import LogError
+from lar_sim.io import messages as msgs
+from lar_sim.io.mcap_log import read_messages
 
 TYPES = dict([msgs.CP_ERROR, msgs.WINCH_STATE])
 

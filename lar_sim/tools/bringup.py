@@ -21,9 +21,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import scenario as scenario_mod
-from .errors import LarSimError, UsageError
-from .outputs import check_output_file
+from lar_sim import scenario as scenario_mod
+from lar_sim.errors import LarSimError, UsageError
+from lar_sim.io.outputs import check_output_file
 
 GRACE = 10.0
 CLOCKS = ("realtime", "fast", "lockstep")
@@ -54,7 +54,11 @@ def check_domain_free(wait: float | None = None) -> None:
     import rclpy
     from rclpy.context import Context
 
-    from .nodes.common import DISCOVERY_WAIT, check_domain_env, refuse_second_simulator
+    from lar_sim.nodes.common import (
+        DISCOVERY_WAIT,
+        check_domain_env,
+        refuse_second_simulator,
+    )
 
     check_domain_env()
     ctx = Context()
@@ -95,7 +99,7 @@ def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, 
         for i in range(n_tethers):
             extra = [f"law:={law}"] if law else []
             procs.append((f"winch_controller_{i + 1}", node_command(
-                "lar_control.node", scenario_path, f"tether:={i + 1}", f"mode:={mode}",
+                "lar_sim.nodes.winch_controller", scenario_path, f"tether:={i + 1}", f"mode:={mode}",
                 "use_sim_time:=true", *extra)))
     procs.append(("simulator", node_command(
         "lar_sim.nodes.simulator", scenario_path, f"clock:={clock}", f"stop_time:={float(duration)}",
@@ -167,7 +171,7 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
         if not quiet:
             print(f"{head}, {duration:g} s simulated in {wall:.1f} s wall")
             if out is not None:
-                from .report_summary import summarize
+                from lar_sim.tools.report_summary import summarize
                 print(summarize(out))
         return 0
     if failed is not None:
@@ -175,7 +179,7 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
               f"simulator finished its run; stopped the rest", file=sys.stderr)
     reached = None
     if out is not None:
-        from .report_summary import log_extremes
+        from lar_sim.tools.report_summary import log_extremes
         try:
             reached = log_extremes(out)["end_time"]
         except LarSimError as exc:

@@ -8,11 +8,10 @@ import json
 import math
 import os
 import sys
-from pathlib import Path
 
-from . import scenario as scenario_mod
-from .errors import LarSimError, UsageError
-from .outputs import check_output_file
+from lar_sim import scenario as scenario_mod
+from lar_sim.errors import LarSimError, UsageError
+from lar_sim.io.outputs import check_output_file
 
 
 def _add_overrides(p: argparse.ArgumentParser) -> None:
@@ -33,8 +32,8 @@ def _load(args) -> scenario_mod.Scenario:
 
 
 def cmd_statics(args) -> int:
-    from . import statics
-    from .model import build
+    from lar_sim import statics
+    from lar_sim.physics.model import build
 
     scn = _load(args)
     model = build(scn)
@@ -60,10 +59,9 @@ def cmd_statics(args) -> int:
 
 def cmd_stability(args) -> int:
     from lar_control import GainSchedule
-
-    from . import statics
-    from .model import build
-    from .stability import continuous_modes, sampled_modes
+    from lar_sim import statics
+    from lar_sim.physics.model import build
+    from lar_sim.simulation.stability import continuous_modes, sampled_modes
 
     scn = _load(args).with_overrides(**{"controller.kd": args.kd, "controller.kp": args.kp,
                                         "controller.ki": args.ki, "controller.law": args.law})
@@ -96,7 +94,7 @@ def cmd_stability(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .run import simulate
+    from lar_sim.tools.run import simulate
 
     scn = _load(args)
     duration = scn.duration if args.duration is None else args.duration
@@ -126,7 +124,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import bench
+    from lar_sim.tools.bench import bench
 
     res = bench(args.scenario, args.duration, moordyn=not args.no_moordyn)
     print(json.dumps(res) if args.json else res["text"])
@@ -134,14 +132,14 @@ def cmd_bench(args) -> int:
 
 
 def cmd_bringup(args) -> int:
-    from .bringup import bringup
+    from lar_sim.tools.bringup import bringup
 
     return bringup(args.scenario, args.duration, args.out, args.clock, law=args.law,
                    real_time_factor=args.real_time_factor, force=args.force)
 
 
 def cmd_bench_realtime(args) -> int:
-    from .bench_realtime import bench_realtime
+    from lar_sim.tools.bench_realtime import bench_realtime
 
     res = bench_realtime(args.scenario, args.minutes)
     if args.json:
@@ -154,7 +152,7 @@ def cmd_bench_realtime(args) -> int:
 
 
 def cmd_soak(args) -> int:
-    from .soak import soak, text
+    from lar_sim.tools.soak import soak, text
 
     res = soak(args.scenario, args.minutes, args.out, zenith=args.zenith, domain=args.domain)
     print(json.dumps(res) if args.json else text(res))
@@ -162,7 +160,7 @@ def cmd_soak(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report import write_report
+    from lar_sim.tools.report import write_report
 
     s = write_report(args.log, args.out)
     print(f"report of {args.log} in {args.out}: max CP error {s['max_error_in_focal_plane']:.4f} m in "
@@ -171,14 +169,14 @@ def cmd_report(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validate import main_validate
+    from lar_sim.tools.validate import main_validate
 
     return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale,
                          args.exceedance_probability, args.zenith)
 
 
 def cmd_recover(args) -> int:
-    from .mcap_log import recover
+    from lar_sim.io.mcap_log import recover
 
     n = recover(args.log, args.out, force=args.force)
     dropped = (f"; left out {n.dropped} messages without a schema on "

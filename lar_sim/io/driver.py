@@ -9,9 +9,9 @@ it, so both produce the same topics with the same bytes.
 
 from __future__ import annotations
 
-from . import messages as msgs
-from .model import SystemModel
-from .simulation import Measurement
+from lar_sim.io import messages as msgs
+from lar_sim.physics.model import SystemModel
+from lar_sim.simulation.stepping import Measurement
 
 
 class StateEmitter:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scenario import Atmosphere, Wind
+from lar_sim.scenario import Atmosphere, Wind
 
 _R_AIR = 287.05287  # specific gas constant of dry air [J/(kg K)], ISO 2533
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import SystemModel
+from lar_sim.physics.model import SystemModel
 
 
 @dataclass

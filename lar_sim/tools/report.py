@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import messages as msgs
-from .errors import LogError, OutputError
-from .mcap_log import read_messages, read_metadata
-from .outputs import check_output_dir, output_dir
+from lar_sim.errors import LogError, OutputError
+from lar_sim.io import messages as msgs
+from lar_sim.io.mcap_log import read_messages, read_metadata
+from lar_sim.io.outputs import check_output_dir, output_dir
 
 TYPES = dict([msgs.CP_ERROR, msgs.WINCH_STATE, msgs.AEROSTAT_POSE, msgs.WINCH_POWER,
               msgs.WIND_PAYLOAD, msgs.PAYLOAD_POSE])

@@ -24,10 +24,10 @@ from pathlib import Path
 
 import yaml
 
-from . import scenario as scenario_mod
-from .errors import UsageError
-from .mcap_log import open_reader, read_messages
-from .outputs import check_output_dir, output_dir
+from lar_sim import scenario as scenario_mod
+from lar_sim.errors import UsageError
+from lar_sim.io.mcap_log import open_reader, read_messages
+from lar_sim.io.outputs import check_output_dir, output_dir
 
 try:  # imported here: a soak outlives edits of the tree it was started from
     import matplotlib
@@ -69,7 +69,7 @@ def _name(pid: int) -> str | None:
         return None
     module = argv[argv.index("-m") + 1]
     name = module.rsplit(".", 1)[-1]
-    if module == "lar_control.node":
+    if module == "lar_sim.nodes.winch_controller":
         tether = next((a.split(":=")[1] for a in argv if a.startswith("tether:=")), "?")
         name = f"winch_controller_{tether}"
     return name
@@ -120,7 +120,7 @@ def soak(scenario: str, minutes: float, out, zenith: float = 60.0, sample_s: flo
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
         if domain is not None:
             env["ROS_DOMAIN_ID"] = str(domain)
-        lar = [sys.executable, "-m", "lar_sim.cli"]
+        lar = [sys.executable, "-m", "lar_sim.tools.cli"]
         with open(d / "bringup.txt", "w") as blog, open(d / "headless.json", "w") as hjson:
             graph = subprocess.Popen(lar + ["bringup", str(scn_file), "--duration", str(duration),
                                             "--out", str(graph_log), "--clock", "lockstep"],

@@ -14,8 +14,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import scenario as scenario_mod
-from .bringup import plan, stop_all
+from lar_sim import scenario as scenario_mod
+from lar_sim.tools.bringup import plan, stop_all
 
 
 def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0) -> dict:

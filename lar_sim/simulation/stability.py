@@ -24,12 +24,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from lar_control import GainSchedule, make_controller
-
-from . import dynamics
-from .environment import WindField
-from .integrators import jacobian
-from .model import SystemModel
-from .simulation import Simulation
+from lar_sim.physics import dynamics
+from lar_sim.physics.environment import WindField
+from lar_sim.physics.model import SystemModel
+from lar_sim.simulation.integrators import jacobian
+from lar_sim.simulation.stepping import Simulation
 
 
 @dataclass(frozen=True)

@@ -1,80 +1,23 @@
-"""Statics of the triple-tethered system (thesis Chapter 3), then the dynamic model's own
-equilibrium (beyond the thesis).
+"""Fitzsimmons' statics of the triple-tethered system, Blocks A-G of Fig. 3.2 (thesis Chapter 3).
 
-``fitzsimmons()`` follows Fitzsimmons' procedure, Blocks A-G of Fig. 3.2: a no-wind elastic
-catenary analysis (Eqs. 3.1-3.5) gives unstretched lengths and top tensions; the winch force
-follows (Eq. 3.6); each tether's profile in wind is marched segment by segment from the winch
-(Eq. 3.7, Newton with an analytic Jacobian) and the winch force adjusted until its top meets
-the CP (Eqs. 3.8-3.12); the leash is marched down from the aerostat (Block D6); the resultant
-at the CP (Eq. 3.13) drives a length adjustment (Eqs. 3.14-3.16) until it vanishes.
-
-The statics lumps each segment's mass at its midpoint (Fig. 3.1) while the dynamics lumps it
-at the ends (Fig. 4.1), so the Fitzsimmons answer is not an exact equilibrium of the dynamic
-model: that is the 1.5-3 mm drift of the thesis' Fig. 3.10. ``equilibrium()`` therefore
-finishes with a Newton solve of the dynamic model's own equilibrium (every free node's net
-force zero, the CP at the desired point, the three unstretched lengths unknown), started from
-the Fitzsimmons answer.
+A no-wind elastic catenary analysis (Eqs. 3.1-3.5) gives unstretched lengths and top tensions;
+the winch force follows (Eq. 3.6); each tether's profile in wind is marched segment by segment
+from the winch (Eq. 3.7, Newton with an analytic Jacobian) and the winch force adjusted until
+its top meets the CP (Eqs. 3.8-3.12); the leash is marched down from the aerostat (Block D6);
+the resultant at the CP (Eq. 3.13) drives a length adjustment (Eqs. 3.14-3.16) until it
+vanishes. The procedure lumps each segment's mass at its midpoint (Fig. 3.1).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
-from . import dynamics
-from .environment import WindField
-from .errors import StaticsError
-from .geometry import check_pointing, desired_cp
-from .model import SystemModel
-from .numerics import NewtonFailure, newton
+from lar_sim.errors import StaticsError
+from lar_sim.physics.geometry import check_pointing, desired_cp
+from lar_sim.physics.model import SystemModel
+from lar_sim.statics.equilibrium import Equilibrium
+from lar_sim.statics.numerics import NewtonFailure, newton
 
-
-@dataclass(frozen=True, eq=False)
-class Equilibrium:
-    """A static equilibrium in the dynamic model's terms (the state dynamics start from)."""
-
-    method: str  # "fitzsimmons" or "refined"
-    desired_cp: np.ndarray
-    positions: np.ndarray  # (n_free, 3) free node positions
-    l0: np.ndarray  # (n_seg,) unstretched length of every segment
-    residual_force: float  # [N] |sum F at CP| (fitzsimmons) or max |net force| on a node (refined)
-    iterations: int
-    segment_tension: np.ndarray  # (n_seg,) axial tension of each segment
-    winch_tensions: np.ndarray  # (n_tethers,) [N]
-    top_tensions: np.ndarray  # (n_tethers,) [N]
-    leash_tension: float  # at the CP [N]
-    details: dict = field(default_factory=dict)
-
-    def tether_lengths(self, model: SystemModel) -> np.ndarray:
-        return model.tether_lengths(self.l0)
-
-    def node_lists(self, model: SystemModel) -> list:
-        P = model.extended(self.positions)
-        return [P[model.tether_nodes[i]].tolist() for i in range(model.n_tethers)]
-
-    def summary(self, model: SystemModel) -> dict:
-        """The JSON contract of ``lar-sim statics --json``."""
-        P = model.extended(self.positions)
-        return {
-            "method": self.method,
-            "unstretched_lengths": self.tether_lengths(model).tolist(),
-            "winch_tensions": self.winch_tensions.tolist(),
-            "top_tensions": self.top_tensions.tolist(),
-            "payload_position": self.positions[model.payload].tolist(),
-            "aerostat_position": self.positions[model.aerostat].tolist(),
-            "nodes": self.node_lists(model),
-            "leash_nodes": P[model.leash_nodes].tolist(),
-            "leash_tension": self.leash_tension,
-            "residual_force": self.residual_force,
-            "iterations": self.iterations,
-            "desired_cp": self.desired_cp.tolist(),
-            **self.details,
-        }
-
-
-# --------------------------------------------------------------------------------------------
-# Block B: the elastic catenary (Eq. 3.1)
 
 def catenary(H, V, L0, EA, w):
     """Eq. 3.1: span l and rise h of an elastic catenary with top tension components (H, V),
@@ -377,102 +320,3 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
         top_tensions=np.linalg.norm(F_cp, axis=1),
         leash_tension=float(np.linalg.norm(F_leash)),
         details={"inner_iterations": inner_total, "no_wind_newton_iterations": it_b})
-
-
-def refine(model: SystemModel, start: Equilibrium, tol: float | None = None) -> Equilibrium:
-    """The dynamic model's own equilibrium: all free nodes force-free with V = 0, the CP fixed
-    at the desired point, the tethers' unstretched lengths unknown (segments kept equal)."""
-    tol = model.scenario.statics.refine_force_tolerance if tol is None else tol
-    wind = WindField(model.mean_wind)
-    cp = start.desired_cp
-    free = np.ones(model.n_free, bool)
-    free[model.payload] = False
-    zeros_v = np.zeros((model.n_free, 3))
-    nt = model.n_tethers
-    if nt != 3:
-        raise StaticsError("refine: square only for 3 tethers")
-
-    def unpack(x):
-        X = np.empty((model.n_free, 3))
-        X[free] = x[:-nt].reshape(-1, 3)
-        X[model.payload] = cp
-        return X, model.equal_segment_lengths(x[-nt:])
-
-    def residual(x):
-        X, l0 = unpack(x)
-        F, _ = dynamics.forces(model, 0.0, X, zeros_v, l0, wind)
-        return F.ravel()
-
-    def fun_jac(x):
-        r = residual(x)
-        h = 1e-5
-        J = np.empty((r.size, x.size))
-        for j in range(x.size):  # central differences; 2 x 90 force evaluations
-            xp, xm = x.copy(), x.copy()
-            xp[j] += h
-            xm[j] -= h
-            J[:, j] = (residual(xp) - residual(xm)) / (2 * h)
-        return r, J
-
-    x0 = np.concatenate([start.positions[free].ravel(), start.tether_lengths(model)])
-    try:
-        x, r, iters = newton(fun_jac, x0, tol=tol, max_iter=30)
-    except NewtonFailure as exc:
-        raise StaticsError(f"dynamic-model equilibrium did not converge: {exc}") from None
-    X, l0 = unpack(x)
-    _, _, _, _, length, _ = dynamics.segment_kinematics(model, X, zeros_v)
-    tension = dynamics.internal_force(model, length, l0, np.zeros_like(l0))
-    if np.any(tension <= 0):
-        raise StaticsError("refined equilibrium has a slack segment")
-    lower = model.lowermost()
-    top = model.tether_segments[:, -1]
-    details = dict(start.details)
-    details.update({
-        "fitzsimmons_residual_force": start.residual_force,
-        "fitzsimmons_iterations": start.iterations,
-        "fitzsimmons_unstretched_lengths": start.tether_lengths(model).tolist(),
-        "refine_iterations": iters,
-        "refine_shift_max": float(np.max(np.linalg.norm(X - start.positions, axis=1))),
-    })
-    return Equilibrium(
-        method="refined", desired_cp=cp, positions=X, l0=l0,
-        residual_force=float(np.max(np.linalg.norm(r.reshape(-1, 3), axis=1))),
-        iterations=start.iterations, segment_tension=tension,
-        winch_tensions=tension[lower], top_tensions=tension[top],
-        leash_tension=float(tension[model.leash_segments[0]]), details=details)
-
-
-def equilibrium(model: SystemModel, zenith_deg: float | None = None,
-                azimuth_deg: float | None = None, refine_result: bool | None = None,
-                progress=None) -> Equilibrium:
-    """Statics for a pointing (defaults: the scenario's): Fitzsimmons, then refined."""
-    cp = _pointing(model, zenith_deg, azimuth_deg)
-    fz = fitzsimmons(model, cp, progress=progress)
-    do_refine = model.scenario.statics.refine if refine_result is None else refine_result
-    eq = refine(model, fz) if do_refine else fz
-    check_strain(model, eq)
-    return eq
-
-
-def check_strain(model: SystemModel, eq: Equilibrium) -> None:
-    """Refuse an equilibrium beyond the linear-elastic cable (scenario statics.max_strain)."""
-    scn = model.scenario
-    ea = np.full(len(eq.segment_tension), scn.tether.axial_stiffness)
-    ea[np.asarray(model.leash_segments)] = scn.leash.axial_stiffness
-    strain = np.asarray(eq.segment_tension) / ea
-    k = int(np.argmax(strain))
-    if strain[k] > scn.statics.max_strain:
-        raise StaticsError(f"the equilibrium stretches a cable by {100 * strain[k]:.2f} % "
-                           f"(tension {eq.segment_tension[k]:.0f} N), beyond 'statics.max_strain' "
-                           f"({100 * scn.statics.max_strain:g} %): a stiffer or thicker cable, or "
-                           "less wind, is needed")
-
-
-def net_lift(model: SystemModel, altitude: float) -> float:
-    """Aerostat buoyancy minus weight at an altitude [N] (Section 5.1 quotes 34 895 N at 600 m)."""
-    rho = float(model.air(altitude))
-    return float(model.body_buoyancy[1] * rho / model.buoyancy_reference_density
-                 - model.body_mass[1] * model.gravity)
-
-
-__all__ = ["Equilibrium", "catenary", "equilibrium", "fitzsimmons", "refine", "net_lift"]

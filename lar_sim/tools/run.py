@@ -7,7 +7,6 @@ dynamics advance one period. It records the same topics, types and metadata as a
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -16,16 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from lar_control import GainSchedule, make_controller
-
-from . import messages as msgs
-from . import statics
-from .errors import ScenarioError
-from .geometry import check_pointing
-from .mcap_log import LogWriter
-from .model import SystemModel, build
-from .scenario import Scenario, to_dict
-from .driver import StateEmitter, status_list
-from .simulation import Measurement, Simulation
+from lar_sim import statics
+from lar_sim.errors import ScenarioError
+from lar_sim.io import messages as msgs
+from lar_sim.io.driver import StateEmitter, status_list
+from lar_sim.io.mcap_log import LogWriter, run_metadata
+from lar_sim.physics.geometry import check_pointing
+from lar_sim.physics.model import SystemModel, build
+from lar_sim.scenario import Scenario
+from lar_sim.simulation.stepping import Measurement, Simulation
 
 
 class Progress:
@@ -57,11 +55,6 @@ class Progress:
         if self.shown:
             sys.stderr.write("\n")
             sys.stderr.flush()
-
-
-def metadata(scn: Scenario, seed: int, **extra) -> dict:
-    return {"scenario_yaml": scn.source_text, "scenario": json.dumps(to_dict(scn)),
-            "seed": seed, "name": scn.name, **extra}
 
 
 def record_topics(writer: LogWriter, n_tethers: int) -> None:
@@ -111,7 +104,7 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
     eq = start if start is not None else statics.equilibrium(model)
     t_stat = time.perf_counter() - t_stat
     if wind is None:
-        from .turbulence import wind_for
+        from lar_sim.physics.turbulence import wind_for
         wind = wind_for(model, eq.positions, duration, seed)
     sim = Simulation(model, eq, wind=wind)
     controllers = make_controllers(model, sim) if control else []
@@ -122,7 +115,7 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
     if out is not None:
         writer = LogWriter(out)
         record_topics(writer, model.n_tethers)
-        writer.add_metadata("lar_sim", metadata(scn, seed, control=control, duration=duration,
+        writer.add_metadata("lar_sim", run_metadata(scn, seed, control=control, duration=duration,
                                                 time_step=sim.dt))
         writer.write(msgs.CP_SETPOINT[0], 0, msgs.pose_stamped(0.0, sim.cp_desired))
         writer.write(msgs.EQUILIBRIUM[0], 0, msgs.equilibrium_message(0.0, model, eq))

@@ -193,7 +193,7 @@ def stations_of(model, positions: np.ndarray) -> np.ndarray:
 
 def wind_for(model, positions: np.ndarray, duration: float, seed: int):
     """The scenario's wind field: mean profile, plus gusts when turbulence is enabled."""
-    from .environment import WindField
+    from lar_sim.physics.environment import WindField
 
     tb = model.scenario.wind.turbulence
     if not tb.enabled:

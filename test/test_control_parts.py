@@ -1,0 +1,99 @@
+"""Unit tests of the ROS-free pieces the nodes and the headless run share: the slew path, the
+feed-forward from the equilibria, setpoint tracking, the winch plan and tether re-meshing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lar_control.feedforward import FeedForward
+from lar_control.pid import SetpointTrack
+from lar_sim import scenario
+from lar_sim.physics import dynamics
+from lar_sim.physics.geometry import desired_cp
+from lar_sim.simulation.slew import SlewPath, trapezoid_duration
+from lar_sim.simulation.stepping import Simulation, Winches
+
+R = 500.0
+
+
+@pytest.mark.parametrize("angle,rate,accel", [(30.0, 0.2, 0.05), (0.5, 0.2, 0.05), (10.0, 0.5, 0.1)])
+def test_slew_path_stays_on_the_sphere_within_its_rate_and_acceleration(angle, rate, accel):
+    """The setpoint starts and ends exactly at the two CPs, stays on the focal sphere, and its
+    angular rate and acceleration never exceed the configured ones (trapezoid, or triangle for
+    a short slew); the duration is the profile's."""
+    a, b = desired_cp(R, 0.0, 0.0), desired_cp(R, angle, 30.0)
+    path = SlewPath(a, b, 5.0, rate, accel)
+    T = path.duration
+    ramp = rate / accel
+    expect = 2 * math.sqrt(angle / accel) if angle <= rate * ramp else angle / rate + ramp
+    assert T == pytest.approx(expect, rel=1e-12) and path.angle_deg == pytest.approx(angle)
+    np.testing.assert_array_equal(path.at(4.0), a)
+    np.testing.assert_array_equal(path.at(5.0 + T + 1.0), b)
+    dt = 0.01
+    t = 5.0 + np.arange(0.0, T + dt, dt)
+    P = np.array([path.at(x) for x in t])
+    np.testing.assert_allclose(np.linalg.norm(P, axis=1), R, rtol=1e-12)
+    ang = np.degrees(np.arctan2(np.linalg.norm(np.cross(a, P), axis=1), P @ a))  # exact near 0
+    w = np.diff(ang) / dt
+    assert np.all(w >= -1e-9) and w.max() <= rate * (1 + 1e-6)
+    assert np.max(np.abs(np.diff(w) / dt)) <= accel * (1 + 1e-3)
+
+
+def test_feed_forward_follows_the_equilibria_along_a_re_pointing():
+    """At an equilibrium's CP the base length is that equilibrium's length; halfway along the
+    path it is the mean of the two anchored lengths; at the end the old one is dropped, and a
+    repeated equilibrium (same CP) does not become the previous one."""
+    w = np.array([1200.0, 0.0, 0.0])
+    a, b = desired_cp(R, 0.0, 0.0), desired_cp(R, 20.0, 0.0)
+    ff = FeedForward(w)
+    ff.add(a, 1300.0)
+    assert ff.base_length(a) == 1300.0
+    ff.add(a, 1300.5)
+    assert ff.previous is None and ff.base_length(a) == 1300.5
+    ff.add(b, 1200.0)
+    assert ff.base_length(a) == pytest.approx(1300.5)
+    mid = desired_cp(R, 10.0, 0.0)
+    chord = lambda p, q: np.linalg.norm(p - w) - np.linalg.norm(q - w)  # noqa: E731
+    expect = 0.5 * (1300.5 + chord(mid, a)) + 0.5 * (1200.0 + chord(mid, b))
+    assert ff.base_length(mid) == pytest.approx(expect, rel=1e-12)
+    assert ff.base_length(b) == pytest.approx(1200.0) and ff.previous is None
+
+
+def test_setpoint_track_extrapolates_within_its_horizon():
+    tr = SetpointTrack(horizon=0.5)
+    tr.add(1.0, [0.0, 0.0, 500.0])
+    np.testing.assert_array_equal(tr.at(1.2), [0.0, 0.0, 500.0])  # one sample: held
+    tr.add(1.1, [1.0, 0.0, 500.0])
+    np.testing.assert_allclose(tr.at(1.15), [1.5, 0.0, 500.0])  # linear from the last two
+    np.testing.assert_array_equal(tr.at(1.7), [1.0, 0.0, 500.0])  # beyond the horizon: held
+    tr.add(1.05, [9.0, 9.0, 9.0])  # older than the newest: ignored
+    np.testing.assert_array_equal(tr.latest, [1.0, 0.0, 500.0])
+
+
+def test_remesh_keeps_the_shape_and_the_tether_length(model):
+    """Once reeling makes the lowermost segment too long, the tether is split equally again and
+    its nodes moved to the new material points on the same curve: total unstretched length
+    kept, node positions still on the old polyline (within the chord sag of one segment)."""
+    from lar_sim import statics
+
+    eq = statics.equilibrium(model)
+    sim = Simulation(model, eq)
+    segs = model.tether_segments[0]
+    sim.l0[segs[0]] *= 1.8  # as if the winch had paid out 0.8 segments
+    L_before = float(sim.l0[segs].sum())
+    X_before = dynamics.split(model, sim.y)[0].copy()
+    sim.remesh()
+    assert sim.remeshes == 1
+    np.testing.assert_allclose(sim.l0[segs], L_before / len(segs), rtol=1e-12)
+    X = dynamics.split(model, sim.y)[0]
+    P_old = model.extended(X_before)[model.tether_nodes[0]]
+    for p in model.extended(X)[model.tether_nodes[0][1:-1]]:
+        d = min(np.linalg.norm(np.cross(q2 - q1, p - q1)) / np.linalg.norm(q2 - q1)
+                for q1, q2 in zip(P_old[:-1], P_old[1:]))
+        assert d < 1e-6
+    others = [i for i in range(model.n_tethers) if i != 0]
+    np.testing.assert_array_equal(X[model.tether_nodes[others][:, 1:-1].ravel()],
+                                  X_before[model.tether_nodes[others][:, 1:-1].ravel()])

@@ -1,0 +1,73 @@
+"""The layout shows the layers and imports only run downward (every import, lazy ones too):
+
+    errors  <  scenario  <  physics  <  statics  <  lar_control (the laws)  <  simulation  <  io
+    <  nodes  <  tools
+
+A node module imports no other node's module but
+the shared ``nodes.common``; nothing below the nodes and tools imports rclpy.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+from conftest import ROOT
+
+RANK = {"lar_sim.errors": -1, "lar_sim.scenario": 0, "lar_sim.physics": 1, "lar_sim.statics": 2,
+        "lar_control": 3, "lar_sim.simulation": 4, "lar_sim.io": 5, "lar_sim.nodes": 6,
+        "lar_sim.tools": 7}
+ROS = ("rclpy", "launch", "launch_ros")  # ament_index_python is plain Python: scenario lookup
+
+
+def layer(module: str) -> str | None:
+    for name in sorted(RANK, key=len, reverse=True):
+        if module == name or module.startswith(name + "."):
+            return name
+    return None
+
+
+def modules():
+    for pkg in ("lar_sim", "lar_control"):
+        for p in sorted((ROOT / pkg).rglob("*.py")):
+            rel = p.relative_to(ROOT).with_suffix("")
+            parts = [x for x in rel.parts if x != "__init__"]
+            yield ".".join(parts), p
+
+
+def imports(path: Path):
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}: relative import (the layout uses absolute ones)"
+            yield node.module
+            yield from (f"{node.module}.{a.name}" for a in node.names)
+
+
+MODULES = list(modules())
+
+
+@pytest.mark.parametrize("module,path", MODULES, ids=[m for m, _ in MODULES])
+def test_imports_run_downward(module, path):
+    mine = layer(module)
+    if mine is None:  # lar_sim/__init__, __main__: the package entry points
+        return
+    for imp in set(imports(path)):
+        other = layer(imp)
+        if imp.split(".")[0] in ROS:
+            assert RANK[mine] >= 6, f"{module} imports {imp}: ROS only in nodes and tools"
+        if other is None or other == mine:
+            continue
+        assert RANK[other] < RANK[mine], f"{module} ({mine}) imports {imp} ({other}): upward"
+        if mine == "lar_sim.nodes" and other == "lar_sim.nodes":
+            assert imp.startswith("lar_sim.nodes.common"), f"{module} imports node internals {imp}"
+
+
+def test_node_modules_import_only_the_shared_common():
+    for module, path in MODULES:
+        if module.startswith("lar_sim.nodes.") and module != "lar_sim.nodes.common":
+            for imp in imports(path):
+                if imp.startswith("lar_sim.nodes."):
+                    assert imp.startswith("lar_sim.nodes.common"), f"{module} imports {imp}"
