@@ -73,6 +73,31 @@ def test_setpoint_track_extrapolates_within_its_horizon():
     np.testing.assert_array_equal(tr.latest, [1.0, 0.0, 500.0])
 
 
+def test_winch_reels_within_rate_and_acceleration_and_stops_on_target():
+    """A 20 m step command: the reel rate never exceeds 5 m/s nor changes faster than 50 m/s^2,
+    the length arrives without overshoot; a silent controller makes the winch hold; bad
+    commands are rejected with the reason."""
+    cfg = scenario.load("triple_sphere").winch
+    w = Winches(cfg, np.array([1000.0, 1000.0, 1000.0]), 0.01)
+    assert w.command(0, 1020.0, 0.0) is None
+    rates, lengths = [], []
+    for k in range(800):
+        if k % 10 == 0:
+            w.command(0, 1020.0, k * 0.01)
+        rates.append(w.plan(k * 0.01, expect_commands=True)[0])
+        w.finish_period()
+        lengths.append(w.total[0])
+    rates = np.array(rates)
+    assert rates.max() <= cfg.max_rate + 1e-12
+    assert np.max(np.abs(np.diff(rates))) <= cfg.max_acceleration * 0.01 + 1e-9
+    assert max(lengths) <= 1020.0 + 1e-9 and lengths[-1] == pytest.approx(1020.0, abs=1e-6)
+    # winch 2 heard nothing: it holds at its length
+    assert w.holding[1] and w.total[1] == 1000.0
+    assert "non-finite" in w.command(2, float("nan"), 1.0)
+    assert "outside the winch's range" in w.command(2, 1e6, 1.0)
+    assert w.rejected == 2
+
+
 def test_remesh_keeps_the_shape_and_the_tether_length(model):
     """Once reeling makes the lowermost segment too long, the tether is split equally again and
     its nodes moved to the new material points on the same curve: total unstretched length

@@ -83,8 +83,11 @@ class Winches:
         target = np.where(self.holding, self.total, self.target)
         err = target - self.total
         a, T = self.cfg.max_acceleration, self.period
+        # The fastest rate from which braking by a T per period still stops on the target:
+        # periods at v, v - aT, ..., aT cover (v^2 + v a T) / (2a) <= |err|.
+        v_brake = 0.5 * (np.sqrt((a * T) ** 2 + 8.0 * a * np.abs(err)) - a * T)
         v_des = np.sign(err) * np.minimum.reduce(
-            [np.full(err.shape, self.cfg.max_rate), np.sqrt(2 * a * np.abs(err)), np.abs(err) / T])
+            [np.full(err.shape, self.cfg.max_rate), v_brake, np.abs(err) / T])
         v = np.clip(v_des, self.rate - a * T, self.rate + a * T)
         self.rate = v
         return v
