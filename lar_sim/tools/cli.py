@@ -154,7 +154,8 @@ def cmd_bench_realtime(args) -> int:
 def cmd_soak(args) -> int:
     from lar_sim.tools.soak import soak, text
 
-    res = soak(args.scenario, args.minutes, args.out, zenith=args.zenith, domain=args.domain)
+    res = soak(args.scenario, args.minutes, args.out, zenith=args.zenith, domain=args.domain,
+               gains=args.gains)
     print(json.dumps(res) if args.json else text(res))
     return 0 if res["ok"] else 1
 
@@ -250,6 +251,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--minutes", type=float, default=60.0, help="simulated minutes")
     s.add_argument("--zenith", type=float, default=60.0, metavar="DEG")
     s.add_argument("--domain", type=int, help="ROS_DOMAIN_ID for the graph (default: the environment's)")
+    s.add_argument("--gains", type=float, nargs=3, metavar=("KD", "KP", "KI"),
+                   help="Eq. 4.6 gains (default: the thesis' for the zenith, Section 4.2.9)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_soak)

@@ -26,6 +26,7 @@ import yaml
 
 from lar_sim import scenario as scenario_mod
 from lar_sim.errors import UsageError
+from lar_sim.tools.validate import THESIS_GAINS
 from lar_sim.io.mcap_log import open_reader, read_messages
 from lar_sim.io.outputs import check_output_dir, output_dir
 
@@ -36,6 +37,7 @@ try:  # imported here: a soak outlives edits of the tree it was started from
 except ImportError:  # pragma: no cover - the report extra is not installed
     plt = None
 
+HELD_ERROR = 5.0  # [m] a CP error beyond this means the closed loop lost the CP
 RSS_GROWTH_LIMIT = 0.10  # a process whose RSS grows by more than this fraction once warm leaks
 
 
@@ -102,12 +104,18 @@ def _cp_errors(path: Path) -> dict:
 
 
 def soak(scenario: str, minutes: float, out, zenith: float = 60.0, sample_s: float = 30.0,
-         warmup_s: float = 120.0, domain: int | None = None) -> dict:
+         warmup_s: float = 120.0, domain: int | None = None, gains=None) -> dict:
+    """``gains`` (k_d, k_p, k_i): default the thesis' for the zenith (Section 4.2.9), else the
+    scenario's; the zenith-0 gains have a growing 0.18 Hz mode at zenith 60 (lar-sim stability)."""
     if not (minutes > 0 and minutes <= 24 * 60):
         raise UsageError(f"--minutes must be in (0, 1440], got {minutes}")
     src = scenario_mod.resolve_path(scenario)
-    scn = scenario_mod.load(src).with_overrides(**{
-        "wind.turbulence.enabled": True, "pointing.zenith_deg": zenith})
+    if gains is None:
+        gains = dict(THESIS_GAINS).get(zenith)
+    over = {"wind.turbulence.enabled": True, "pointing.zenith_deg": zenith}
+    if gains is not None:
+        over.update({"controller.kd": gains[0], "controller.kp": gains[1], "controller.ki": gains[2]})
+    scn = scenario_mod.load(src).with_overrides(**over)
     out = check_output_dir(out)
     duration = minutes * 60.0
     with output_dir(out) as d:
@@ -151,7 +159,12 @@ def soak(scenario: str, minutes: float, out, zenith: float = 60.0, sample_s: flo
             wall = time.monotonic() - t0
             headless.wait()
         graph_rc = graph.returncode
+        figures = json.loads((d / "headless.json").read_text() or "{}")
         res = {"scenario": str(src), "zenith": zenith, "simulated_seconds": duration,
+               "gains": {"kd": scn.controller.kd, "kp": scn.controller.kp, "ki": scn.controller.ki},
+               "max_cp_error": max(figures.get("max_error_in_focal_plane", float("nan")),
+                                   figures.get("max_error_out_of_focal_plane", float("nan"))),
+               "tension_min": figures.get("tension_min", float("nan")),
                "graph_wall_seconds": wall, "graph_exit": graph_rc, "headless_exit": headless.returncode}
         # Memory: first sample once warm vs the last sample, per process.
         rss = {}
@@ -172,7 +185,9 @@ def soak(scenario: str, minutes: float, out, zenith: float = 60.0, sample_s: flo
         res["cp_error_max_difference"] = max(
             (max(abs(a - b) for a, b in zip(eg[t], eh[t])) for t in common), default=float("nan"))
         res["leaks"] = [n for n, r in rss.items() if r["growth"] > RSS_GROWTH_LIMIT]
-        res["ok"] = (graph_rc == 0 and headless.returncode == 0 and not res["messages_missing"]
+        # A run whose loop lost the CP (slack tethers) is no soak of the working system.
+        res["held"] = bool(res["tension_min"] > 0 and res["max_cp_error"] < HELD_ERROR)
+        res["ok"] = (res["held"] and graph_rc == 0 and headless.returncode == 0 and not res["messages_missing"]
                      and len(common) == len(eh) and res["cp_error_max_difference"] <= 1e-9
                      and not res["leaks"])
         (d / "soak.json").write_text(json.dumps(res, indent=1))
@@ -199,8 +214,11 @@ def _plot(samples, path: Path) -> None:
 
 def text(res: dict) -> str:
     lines = [f"soak: {res['simulated_seconds']:g} s simulated (zenith {res['zenith']:g}, turbulence, "
-             f"closed loop, lockstep) in {res['graph_wall_seconds']:.0f} s wall; graph exit "
-             f"{res['graph_exit']}, headless exit {res['headless_exit']}",
+             f"closed loop k_d {res['gains']['kd']:g} s, k_p {res['gains']['kp']:g}, k_i "
+             f"{res['gains']['ki']:g} 1/s, lockstep) in {res['graph_wall_seconds']:.0f} s wall; graph "
+             f"exit {res['graph_exit']}, headless exit {res['headless_exit']}",
+             f"  closed loop {'held' if res['held'] else 'LOST'} the CP: max error "
+             f"{res['max_cp_error']:.3f} m, least tension {res['tension_min']:.0f} N",
              "  resident memory once warm -> end (peak), per process:"]
     for n, r in res["rss"].items():
         lines.append(f"    {n:22s} {r['warm_kib'] / 1024:7.1f} -> {r['end_kib'] / 1024:7.1f} MiB "
