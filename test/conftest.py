@@ -10,7 +10,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from lar_sim import model as model_mod  # noqa: E402
+from lar_sim.physics import model as model_mod  # noqa: E402
 from lar_sim import scenario, statics  # noqa: E402
 
 # Table 3.3 of the thesis: (zenith, azimuth); U_g = 10 m/s, wind angle 180 deg.

@@ -101,7 +101,7 @@ def test_validate_refuses_runs_without_turbulent_rows(tmp_path):
 
 def test_a_closed_pipe_is_not_a_traceback():
     """`lar-sim statics ... | head -1`: the reader goes away; no BrokenPipeError traceback."""
-    p = subprocess.run(f"'{sys.executable}' -m lar_sim.cli statics triple_sphere | head -1",
+    p = subprocess.run(f"'{sys.executable}' -m lar_sim.tools.cli statics triple_sphere | head -1",
                        shell=True, capture_output=True, text=True, env=cli_env(), cwd=ROOT, timeout=120)
     assert p.stdout.startswith("statics of triple_sphere")
     assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr, p.stderr

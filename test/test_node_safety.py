@@ -21,8 +21,8 @@ from rosproc import ROOT, Procs, isolate_domain, scenario_file, wait_for
 BASE = isolate_domain()
 rclpy = pytest.importorskip("rclpy")
 
-from lar_sim import bringup as bringup_mod  # noqa: E402
-from lar_sim import mcap_log  # noqa: E402
+from lar_sim.tools import bringup as bringup_mod  # noqa: E402
+from lar_sim.io import mcap_log  # noqa: E402
 from lar_sim import scenario as scenario_mod  # noqa: E402
 from lar_sim.errors import LarSimError, OutputError, UsageError  # noqa: E402
 

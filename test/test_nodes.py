@@ -16,7 +16,7 @@ from rosproc import TURBULENT, Procs, isolate_domain, scenario_file, wait_for
 isolate_domain()
 rclpy = pytest.importorskip("rclpy")
 
-from lar_sim import mcap_log  # noqa: E402
+from lar_sim.io import mcap_log  # noqa: E402
 from lar_sim import scenario as scenario_mod  # noqa: E402
 from lar_sim.tools.run import simulate  # noqa: E402
 
