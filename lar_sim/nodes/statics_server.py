@@ -167,12 +167,12 @@ class StaticsServerNode(Node):
         self.get_logger().info(f"re-pointing by {path.angle_deg:.2f} deg over {path.duration:.1f} s")
 
     def on_timer(self):
+        t = self.now_s()  # read once: /clock may advance while this callback runs
         if self.pending is not None:
-            self.path = SlewPath(*self.pending, self.now_s(), *self.slew)
+            self.path = SlewPath(*self.pending, t, *self.slew)
             self.pending = None
         if self.path is None:
             return
-        t = self.now_s()
         self.setpoint = self.path.at(t)
         self.publish_setpoint(self.setpoint)
         if self.path.fraction(t) >= 1.0:
