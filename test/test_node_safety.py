@@ -104,7 +104,7 @@ def test_second_simulator_and_second_bringup_refused(procs, probe, tmp_path):
     """Where a bring-up runs, a second simulator and a second bring-up exit 2 naming the
     running simulator and how to pick another domain; the first run completes untouched (one
     command per tether and period, the full duration)."""
-    duration = 8
+    duration = 30  # lockstep runs near 1x under load: long enough to outlast both refusals
     log = tmp_path / "first.mcap"
     first = procs.start(cli("bringup", "triple_sphere", "--duration", str(duration), "--out", str(log)),
                         tmp_path / "first.log")
@@ -115,6 +115,7 @@ def test_second_simulator_and_second_bringup_refused(procs, probe, tmp_path):
     assert "simulator: error: another simulator is already running" in text and "/simulator" in text
     assert "ROS_DOMAIN_ID=" in text and "Traceback" not in text
     rc, text = run(procs, cli("bringup", "triple_sphere", "--duration", "5"), tmp_path / "second.log")
+    assert first.poll() is None, "the first bring-up ended before the second was tried: lengthen it"
     assert rc == 2, text
     assert "another simulator is already running" in text and "ROS_DOMAIN_ID=" in text
     assert "Traceback" not in text
