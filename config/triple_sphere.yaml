@@ -96,6 +96,23 @@
       diameter: 6.0
       drag_coefficient: 0.15
       added_mass_coefficient: 0.5  # potential flow around a sphere (Lamb); open in the thesis
+      # point: a point mass (3 DOF), the thesis' triple-tether payload (Section 3.1.2). rigid: a
+      # 6-DOF body (Section 4.3, Eq. 4.13, 4.14) whose tethers and leash end on body-fixed points.
+      body: point
+      # [kg m^2] principal moments about the centre (rigid only). Open in the thesis for this
+      # payload: a uniform 6 m sphere of 500 kg, 2/5 m r^2 = 1800. A sphere's potential flow adds
+      # no rotary inertia, so there is no added inertia.
+      inertia: [1800.0, 1800.0, 1800.0]
+      # Body-frame attachment points [m]: x, y, z for tethers 1, 2, 3, then the leash. All at the
+      # centre: the thesis' point payload (Section 3.1.2). A point payload admits only zeros.
+      attachments: [0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0]
+
+    events:                      # not in the thesis: a failure to test a controller against
+      cut_tether: 0              # tether number cut during the run (1..n); 0: no cut
+      cut_time: 60.0             # [s]
+      # winch: the tether parts at its winch and hangs from the payload; top: it parts at the
+      # payload and falls away (it carries no load from then on)
+      cut_end: winch
 
     integrator:
       method: rk4                # fourth-order Runge-Kutta, Section 4.1

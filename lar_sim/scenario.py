@@ -112,6 +112,26 @@ class Sphere:
 
 
 @dataclass(frozen=True)
+class Payload(Sphere):
+    body: str  # "point" (3 DOF, Section 3.1.2) or "rigid" (6 DOF, Section 4.3)
+    inertia: tuple  # principal moments about the centre, body frame [kg m^2] (rigid only)
+    attachments: tuple  # body-frame points [m]: 3 numbers per tether, then the leash's
+
+    def attachment_points(self, n_tethers: int) -> tuple:
+        """((x, y, z) per tether, (x, y, z) of the leash)."""
+        a = self.attachments
+        pts = tuple(tuple(a[3 * i:3 * i + 3]) for i in range(n_tethers + 1))
+        return pts[:-1], pts[-1]
+
+
+@dataclass(frozen=True)
+class Events:
+    cut_tether: int  # tether number 1..n cut during the run; 0: none
+    cut_time: float  # [s]
+    cut_end: str  # "winch": it parts at its winch and hangs from the payload; "top": at the payload
+
+
+@dataclass(frozen=True)
 class Aerostat(Sphere):
     buoyancy: float  # [N] at buoyancy_reference_altitude
     buoyancy_reference_altitude: float  # [m]
@@ -178,12 +198,13 @@ class Scenario:
     tether: Cable
     leash: Leash
     aerostat: Aerostat
-    payload: Sphere
+    payload: Payload
     integrator: Integrator
     winch: Winch
     controller: Controller
     statics: Statics
     recording: Recording
+    events: Events
     source_text: str = field(default="", compare=False, repr=False)
 
     @property
@@ -350,6 +371,10 @@ RANGES: dict[str, Range] = {
     "leash.length": Range(0, 2000, "Table 3.2: 100 m", lo_open=True),
     **{f"aerostat.{k}": r for k, r in _BODY.items()},
     **{f"payload.{k}": r for k, r in _BODY.items()},
+    "payload.inertia": Range(0, 1e8, "principal moments of inertia [kg m^2]", lo_open=True),
+    "payload.attachments": Range(-100, 100, "body-frame points on a payload platform [m]"),
+    "events.cut_tether": Range(0, 24, "a tether number, 0 for none"),
+    "events.cut_time": Range(0, 86400, "within a run [s]"),
     "aerostat.buoyancy": Range(0, 1e7, "lift of the helium (Table 3.1: 40 870 N)", lo_open=True),
     "aerostat.buoyancy_reference_altitude": Range(0, 11000, "inside ISO 2533's troposphere"),
     "integrator.time_step": Range(0, 1, "0 = from the RK4 stability limit; a fixed step is checked "
@@ -388,6 +413,8 @@ CHOICES: dict[str, tuple] = {
     "atmosphere.model": ("isa", "constant"),
     "integrator.method": ("rk4",),
     "controller.law": ("pid", "scheduled"),
+    "payload.body": ("point", "rigid"),
+    "events.cut_end": ("winch", "top"),
 }
 
 
@@ -402,6 +429,10 @@ def _validate(obj, prefix):
         r = RANGES.get(path)
         if r is not None and not isinstance(v, bool) and isinstance(v, (int, float)) and not r.admits(v):
             raise ScenarioError(f"'{path}' = {v:g} is outside {r.text()}: {r.reason}")
+        if r is not None and isinstance(v, tuple):
+            for i, x in enumerate(v):
+                if not r.admits(x):
+                    raise ScenarioError(f"'{path}[{i}]' = {x:g} is outside {r.text()}: {r.reason}")
     if isinstance(obj, Geometry):
         _check_winch_layout(obj, prefix)
     elif isinstance(obj, Pointing):
@@ -417,6 +448,16 @@ def _validate(obj, prefix):
         if obj.relaxed_force_tolerance < obj.force_tolerance:
             raise ScenarioError(f"'{prefix}relaxed_force_tolerance' must be >= "
                                 f"'{prefix}force_tolerance'")
+    elif isinstance(obj, Payload):
+        if len(obj.inertia) != 3:
+            raise ScenarioError(f"'{prefix}inertia' needs the 3 principal moments, got "
+                                f"{len(obj.inertia)} numbers")
+        if len(obj.attachments) % 3:
+            raise ScenarioError(f"'{prefix}attachments' needs 3 numbers (x, y, z) per point, got "
+                                f"{len(obj.attachments)}")
+        if obj.body == "point" and any(obj.attachments):
+            raise ScenarioError(f"'{prefix}attachments': a point payload has every tether at its "
+                                f"centre (all zeros); set '{prefix}body: rigid' for offsets")
     elif isinstance(obj, Scenario):
         _check_across(obj)
 
@@ -444,6 +485,14 @@ def _check_winch_layout(g: Geometry, prefix: str) -> None:
 
 def _check_across(s: Scenario) -> None:
     """Checks between blocks that need no equilibrium (those that do are in Simulation)."""
+    n_points = len(s.payload.attachments) // 3
+    if n_points != s.n_tethers + 1:
+        raise ScenarioError(f"'payload.attachments' gives {n_points} points; the scenario has "
+                            f"{s.n_tethers} tethers and a leash, so it needs {s.n_tethers + 1} "
+                            f"({3 * (s.n_tethers + 1)} numbers)")
+    if s.events.cut_tether > s.n_tethers:
+        raise ScenarioError(f"'events.cut_tether' = {s.events.cut_tether}: the scenario has "
+                            f"tethers 1..{s.n_tethers} (0 for no cut)")
     top = s.geometry.focal_radius + s.leash.length + s.aerostat.diameter
     if s.atmosphere.model == "isa" and top >= 11000.0:
         raise ScenarioError(f"the aerostat would fly at {top:.0f} m, above ISO 2533's troposphere "

@@ -49,19 +49,18 @@ def _perturbed_run(scn, duration, dt):
     X = eq.positions.copy()
     X[m.aerostat] += [2.0, 1.0, -0.5]  # displace the aerostat: the leash and tethers ring
     V = np.zeros_like(X)
-    inp = dynamics.make_inputs(m, X, eq.l0)
-    wind = WindField(m.mean_wind)
     y = dynamics.pack(X, V)
+    inp = dynamics.make_inputs(m, y, eq.l0)
+    wind = WindField(m.mean_wind)
     f = lambda t, yy: dynamics.rhs(m, t, yy, inp, wind)  # noqa: E731
-    E = [dynamics.mechanical_energy(m, X, V, eq.l0)]
-    E_eq = dynamics.mechanical_energy(m, eq.positions, V, eq.l0)
+    E = [dynamics.mechanical_energy(m, y, eq.l0)]
+    E_eq = dynamics.mechanical_energy(m, dynamics.pack(eq.positions, V), eq.l0)
     t = 0.0
     for k in range(int(round(duration / dt))):
         y = rk4_step(f, t, y, dt)
         t = (k + 1) * dt
         if (k + 1) % 100 == 0:
-            Xk, Vk = dynamics.split(m, y)
-            E.append(dynamics.mechanical_energy(m, Xk, Vk, eq.l0))
+            E.append(dynamics.mechanical_energy(m, y, eq.l0))
     return np.array(E), E[0] - E_eq
 
 
@@ -92,7 +91,7 @@ def test_slack_segment_carries_no_compression(model, refined_case):
     X, V = eq.positions, np.zeros_like(eq.positions)
     l0 = eq.l0.copy()
     seg = m.tether_segments[1, 4]
-    _, _, _, _, length, _ = dynamics.segment_kinematics(m, X, V)
+    length, _, _ = dynamics.segment_state(m, X, V)
     l0[seg] = length[seg] * 1.01  # slack
     V = V.copy()
     V[m.tether_nodes[1, 5]] = [0.0, 0.0, -50.0]  # upper node rushing down: compressing

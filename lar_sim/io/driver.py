@@ -41,15 +41,20 @@ class StateEmitter:
 
 def status_list(meas: Measurement, rtf: float, rejected: int, reasons: list[str],
                 deadline_misses: int = 0, slipped_periods: int = 0) -> list:
-    """The /diagnostics statuses: real-time factor, slack tethers, holding winches, rejections."""
+    """The /diagnostics statuses: real-time factor, slack tethers, failed and holding winches,
+    rejections."""
     st = [(msgs.OK, "lar_sim/simulator", "running",
            {"real_time_factor": f"{rtf:.3f}", "sim_time": f"{meas.t:.3f}",
             "deadline_misses": deadline_misses, "slipped_periods": slipped_periods})]
     if meas.slack_segments:
         st.append((msgs.WARN, "lar_sim/tethers", f"{meas.slack_segments} slack segment(s)",
                    {"slack_segments": meas.slack_segments}))
+    for i in range(len(meas.failed)):
+        if meas.failed[i]:
+            st.append((msgs.ERROR, f"lar_sim/winch_{i + 1}", "failed: tether cut, winch stopped",
+                       {"tether": i + 1}))
     for i, h in enumerate(meas.holding):
-        if h:
+        if h and not meas.failed[i]:
             st.append((msgs.WARN, f"lar_sim/winch_{i + 1}", "controller silent: winch holding",
                        {"tether": i + 1}))
     if reasons:

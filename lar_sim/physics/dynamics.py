@@ -9,8 +9,13 @@ C_v dl0/dt straight to the tether and the Eq. 4.6 loop with the thesis' k_d = 2 
 node, and so is its mass (Eq. 4.4). The payload (Eq. 4.2) and the aerostat (Eq. 4.1) are point
 masses at the top of the tethers and of the leash, with weight, buoyancy, drag and added mass.
 
-State: y = [X.ravel(), V.ravel()] with X, V of shape (n_free, 3). Inputs held over a step:
-the unstretched length of every segment at the step's start and its rate (the winches).
+A free node may be a rigid body's centre of mass (a 6-DOF payload platform, Section 4.3): its
+tethers then end on body-fixed attachment points, whose tensions give the moment of Eq. 4.14.
+
+State: y = [X.ravel(), V.ravel(), (q, omega_body) per rigid body] with X, V of shape
+(n_free, 3), q a unit quaternion (scalar first, body to inertial) and omega_body the body-frame
+angular velocity. Inputs held over a step: the unstretched length of every segment at the
+step's start and its rate (the winches), and which segments are cut.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lar_sim.physics.model import SystemModel
+from lar_sim.physics.rotations import matrix_from_quat, quat_rate
 
 
 @dataclass
@@ -30,58 +36,111 @@ class StepInputs:
     l0_rate: np.ndarray  # d l0 / dt of each segment (non-zero on the reeled segments) [m/s]
     t0: float
     inv_mass: np.ndarray  # (n_free, 1) 1 / (mass + added mass), frozen over the step
+    alive: np.ndarray | None = None  # (n_seg,) 1.0 where a segment carries load, 0.0 once cut
 
 
-def _rowdot(a, b):
-    return np.einsum("ij,ij->i", a, b)
+_ONES3 = np.ones(3)
 
 
-def segment_kinematics(model: SystemModel, X: np.ndarray, V: np.ndarray):
-    P = np.concatenate((X, model.winches))
-    U = np.concatenate((V, np.zeros((model.n_tethers, 3))))
-    pa, pb = P[model.seg_a], P[model.seg_b]
-    va, vb = U[model.seg_a], U[model.seg_b]
-    dx = pb - pa
-    length = np.sqrt(_rowdot(dx, dx))
-    tangent = dx / length[:, None]
-    return pa, pb, va, vb, length, tangent
+def split(model: SystemModel, y: np.ndarray):
+    """(X, V) of the free nodes, as (n_free, 3) views of the state."""
+    n3 = 3 * model.n_free
+    return y[:n3].reshape(-1, 3), y[n3:2 * n3].reshape(-1, 3)
 
 
-def internal_force(model, length, l0, stretch_rate):
-    """Tension plus Eq. 4.3 damping of every segment; zero when slack, never compressive."""
-    f = model.EA * (length - l0) / l0 + model.cv * stretch_rate
-    return np.where(length > l0, np.maximum(f, 0.0), 0.0)
+def attitudes(model: SystemModel, y: np.ndarray) -> list:
+    """(q, omega_body) of each rigid body: views of the state after X and V."""
+    base = 6 * model.n_free
+    return [(y[base + 7 * j:base + 7 * j + 4], y[base + 7 * j + 4:base + 7 * j + 7])
+            for j in range(len(model.rigid))]
 
 
-def node_masses(model: SystemModel, X: np.ndarray, l0: np.ndarray) -> np.ndarray:
-    """Mass plus added mass at each free node (Eqs. 4.1, 4.2, 4.4), with local air density."""
-    P = np.concatenate((X, model.winches))
-    z_mid = 0.5 * (P[model.seg_a, 2] + P[model.seg_b, 2])
-    rho = model.air(np.concatenate((z_mid, X[model.body_nodes, 2])))
+def pack(X: np.ndarray, V: np.ndarray, attitude=()) -> np.ndarray:
+    """The state vector: X, V, then (q, omega_body) per rigid body."""
+    return np.concatenate([X.ravel(), V.ravel()] + [np.concatenate(a) for a in attitude])
+
+
+def rest_state(model: SystemModel, X: np.ndarray, quaternions=None) -> np.ndarray:
+    """The state at rest at positions X (and the rigid bodies' attitudes, default identity)."""
+    qs = quaternions if quaternions is not None else [np.array([1.0, 0, 0, 0])] * len(model.rigid)
+    return pack(X, np.zeros_like(X), [(np.asarray(q, float), np.zeros(3)) for q in qs])
+
+
+_IDENTITY = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+
+
+def _offsets(model: SystemModel, attitude):
+    """World offsets and velocities of each rigid body's attachments, with its rotation (no
+    attitude given: each body unrotated and not turning)."""
+    if len(attitude) != len(model.rigid):
+        if len(attitude):
+            raise ValueError(f"{len(attitude)} attitudes for {len(model.rigid)} rigid bodies")
+        attitude = [_IDENTITY] * len(model.rigid)
+    out = []
+    for rn, (q, w) in zip(model.rigid, attitude):
+        R = matrix_from_quat(q)
+        r = rn.body.attachments @ R.T
+        out.append((R, r, np.cross(R @ w, r)))
+    return out
+
+
+def _gathered(model: SystemModel, X, V, attitude=()):
+    """Segment vectors, midpoints and body positions (and their velocities), attachment
+    offsets included; and each rigid body's (R, offsets, offset velocities)."""
+    G = model.gather @ X + model.gather_fixed
+    Gv = model.gather @ V  # the winches are fixed
+    offs = _offsets(model, attitude) if model.rigid else []
+    for rn, (_, r, rv) in zip(model.rigid, offs):
+        G += rn.attach_gather @ r
+        Gv += rn.attach_gather @ rv
+    return G, Gv, offs
+
+
+def segment_state(model: SystemModel, X, V, attitude=()):
+    """(length, unit tangent, rate of stretch dl/dt) of every segment."""
     ns = model.n_segments
+    G, Gv, _ = _gathered(model, X, V, attitude)
+    dx = G[:ns]
+    length = np.sqrt((dx * dx) @ _ONES3)
+    tangent = dx / length[:, None]
+    return length, tangent, (Gv[:ns] * tangent) @ _ONES3
+
+
+def internal_force(model, length, l0, stretch_rate, alive=None):
+    """Tension plus Eq. 4.3 damping of every segment; zero when slack or cut, never compressive."""
+    f = model.EA * (length - l0) / l0 + model.cv * stretch_rate
+    f = np.where(length > l0, np.maximum(f, 0.0), 0.0)
+    return f if alive is None else f * alive
+
+
+def node_masses(model: SystemModel, X: np.ndarray, l0: np.ndarray, attitude=()) -> np.ndarray:
+    """Mass plus added mass at each free node (Eqs. 4.1, 4.2, 4.4), with local air density."""
+    G, _, _ = _gathered(model, X, np.zeros_like(X), attitude)
+    ns = model.n_segments
+    rho = model.air(G[ns:, 2])  # segment midpoints, then the bodies
     seg_mass = (model.mu + model.ca * rho[:ns] * np.pi * model.diameter ** 2 / 4.0) * l0
     m = model.mass_incidence @ seg_mass
     m[model.body_nodes] += model.body_mass + rho[ns:] * model.body_added_volume
     return m
 
 
-_ONES3 = np.ones(3)
-
-
-def forces(model: SystemModel, t: float, X: np.ndarray, V: np.ndarray, l0: np.ndarray, wind):
-    """Net force on every free node (n_free, 3) and the internal force of every segment.
+def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None):
+    """Net force on every free node (n_free, 3), the internal force of every segment, and the
+    body-frame moment about each rigid body's centre (Eq. 4.14: sum of r x T over its
+    attachments).
 
     Written as a few dense products with precomputed incidence maps (model.gather, scatter_*):
     at 30 nodes numpy's per-call cost dominates, so fewer, larger operations are faster than
     fancy indexing; row-wise dot products are (a * b) @ ones."""
     ns = model.n_segments
-    G = model.gather @ X + model.gather_fixed  # segment vectors, midpoints, body positions
-    Gv = model.gather @ V  # their velocities (the winches are fixed)
+    G, Gv, offs = _gathered(model, X, V, attitude)
     dx = G[:ns]
     length = np.sqrt((dx * dx) @ _ONES3)
     tangent = dx / length[:, None]
     stretch_rate = (Gv[:ns] * tangent) @ _ONES3  # Eq. 4.3
     f_int = np.maximum(model.EA * (length - l0) / l0 + model.cv * stretch_rate, 0.0) * (length > l0)
+    if alive is not None:
+        f_int = f_int * alive
 
     points = G[ns:]  # segment midpoints, then payload and aerostat
     rho = model.air(points[:, 2])
@@ -94,45 +153,67 @@ def forces(model: SystemModel, t: float, X: np.ndarray, V: np.ndarray, l0: np.nd
     load = (coef * np.sqrt((u * u) @ _ONES3))[:, None] * u
     load[:ns, 2] -= model.segment_weight_per_l0 * l0  # segment weight (half per end in scatter)
     load[ns:, 2] += model.body_buoyancy_per_rho * rho[ns:] - model.body_weight
-    F = model.scatter_tension @ (f_int[:, None] * tangent) + model.scatter_load @ load
+    tension = f_int[:, None] * tangent
+    F = model.scatter_tension @ tension + model.scatter_load @ load
+    moments = []
+    for rn, (R, r, _) in zip(model.rigid, offs):
+        f_att = rn.attach_tension @ tension + rn.attach_load @ load  # forces at the attachments
+        moments.append(R.T @ np.cross(r, f_att).sum(axis=0))  # Eq. 4.14, body frame
+    return F, f_int, moments
+
+
+def forces(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None):
+    """Net force on every free node and the internal force of every segment (see ``loads``)."""
+    F, f_int, _ = loads(model, t, X, V, l0, wind, attitude, alive)
     return F, f_int
 
 
-def split(model: SystemModel, y: np.ndarray):
-    n3 = 3 * model.n_free
-    return y[:n3].reshape(-1, 3), y[n3:].reshape(-1, 3)
-
-
-def pack(X: np.ndarray, V: np.ndarray) -> np.ndarray:
-    return np.concatenate((X.ravel(), V.ravel()))
-
-
 def rhs(model: SystemModel, t: float, y: np.ndarray, inp: StepInputs, wind) -> np.ndarray:
-    """dy/dt: the 180 first-order ODEs of Section 4.1 (for three tethers of 10 segments)."""
+    """dy/dt: the 180 first-order ODEs of Section 4.1 (for three tethers of 10 segments), then
+    each rigid body's quaternion kinematics and Euler equation (Eq. 4.13)."""
     X, V = split(model, y)
+    att = attitudes(model, y)
     l0 = inp.l0 + inp.l0_rate * (t - inp.t0)
-    F, _ = forces(model, t, X, V, l0, wind)
-    return np.concatenate((V.ravel(), (F * inp.inv_mass).ravel()))
+    F, _, moments = loads(model, t, X, V, l0, wind, att, inp.alive)
+    parts = [V.ravel(), (F * inp.inv_mass).ravel()]
+    for rn, (q, w), M in zip(model.rigid, att, moments):
+        J, J_inv = rn.body._J, rn.body._J_inv
+        parts += [quat_rate(q, w), J_inv @ (M - np.cross(w, J @ w))]
+    return np.concatenate(parts)
 
 
-def make_inputs(model: SystemModel, X: np.ndarray, l0, l0_rate=None, t0: float = 0.0) -> StepInputs:
+def normalize(model: SystemModel, y: np.ndarray) -> np.ndarray:
+    """The state with each quaternion projected back onto the unit sphere (after a step)."""
+    for q, _ in attitudes(model, y):
+        q /= np.linalg.norm(q)
+    return y
+
+
+def make_inputs(model: SystemModel, y: np.ndarray, l0, l0_rate=None, t0: float = 0.0,
+                alive=None) -> StepInputs:
+    X = split(model, y)[0]
     l0 = np.asarray(l0, dtype=float)
     rate = np.zeros_like(l0) if l0_rate is None else np.asarray(l0_rate, dtype=float)
-    return StepInputs(l0=l0, l0_rate=rate, t0=t0,
-                      inv_mass=(1.0 / node_masses(model, X, l0))[:, None])
+    return StepInputs(l0=l0, l0_rate=rate, t0=t0, alive=alive,
+                      inv_mass=(1.0 / node_masses(model, X, l0, attitudes(model, y)))[:, None])
 
 
-def mechanical_energy(model: SystemModel, X: np.ndarray, V: np.ndarray, l0: np.ndarray) -> float:
-    """Kinetic + gravitational + elastic energy, minus the buoyancy work (exact for constant air
-    density, when buoyancy is a uniform conservative force). Mass includes added mass."""
-    m = node_masses(model, X, l0)
-    ke = 0.5 * float(np.sum(m * _rowdot(V, V)))
-    _, _, _, _, length, _ = segment_kinematics(model, X, V)
+def mechanical_energy(model: SystemModel, y: np.ndarray, l0: np.ndarray) -> float:
+    """Kinetic (translation and the rigid bodies' rotation) + gravitational + elastic energy,
+    minus the buoyancy work (exact for constant air density, when buoyancy is a uniform
+    conservative force). Mass includes added mass."""
+    X, V = split(model, y)
+    att = attitudes(model, y)
+    m = node_masses(model, X, l0, att)
+    ke = 0.5 * float(np.sum(m * ((V * V) @ _ONES3)))
+    for rn, (_, w) in zip(model.rigid, att):
+        ke += 0.5 * float(w @ rn.body._J @ w)
+    length, _, _ = segment_state(model, X, V, att)
     stretch = np.maximum(length - l0, 0.0)
     elastic = 0.5 * float(np.sum(model.EA / l0 * stretch ** 2))
-    P = np.concatenate((X, model.winches))
+    G, _, _ = _gathered(model, X, V, att)
     seg_weight = model.mu * l0 * model.gravity
-    grav = float(np.sum(0.5 * seg_weight * (P[model.seg_a, 2] + P[model.seg_b, 2])))
+    grav = float(np.sum(seg_weight * G[model.n_segments:2 * model.n_segments, 2]))
     zb = X[model.body_nodes, 2]
     rho_b = model.air(zb)
     grav += float(np.sum(model.body_mass * model.gravity * zb))

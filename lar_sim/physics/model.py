@@ -18,6 +18,7 @@ import numpy as np
 
 from lar_sim.physics.environment import AirDensity, MeanWind
 from lar_sim.physics.geometry import winch_positions
+from lar_sim.physics.rigid_body import RigidBody
 from lar_sim.scenario import Aerostat, Scenario, Sphere
 
 
@@ -25,6 +26,20 @@ def _frozen(a) -> np.ndarray:
     a = np.array(a)
     a.setflags(write=False)
     return a
+
+
+@dataclass(frozen=True, eq=False)
+class RigidNode:
+    """A free node that is a rigid body's centre of mass: the body (inertia, body-frame
+    attachment points) and where its attachments enter the segment arrays. Segment ends on an
+    attachment sit at r + R p instead of r; their tension and half-segment loads act there,
+    and so give the moment of Eq. 4.14 about the centre."""
+
+    node: int  # free-node index of the centre of mass
+    body: RigidBody
+    attach_gather: np.ndarray  # (2 n_seg + 2, k): world attachment offsets -> segment vectors, midpoints
+    attach_tension: np.ndarray  # (k, n_seg): segment tension vectors -> force at each attachment
+    attach_load: np.ndarray  # (k, n_seg + 2): segment loads -> the half lumped at each attachment
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +85,7 @@ class SystemModel:
     segment_weight_per_l0: np.ndarray  # (n_seg,) mu g
     body_weight: np.ndarray  # (2,) m g
     body_buoyancy_per_rho: np.ndarray  # (2,) buoyancy / reference density
+    rigid: tuple = ()  # RigidNode of each free node that is a 6-DOF body (attitude states follow V)
 
     @property
     def n_segments(self) -> int:
@@ -81,7 +97,8 @@ class SystemModel:
 
     @property
     def n_states(self) -> int:
-        return 6 * self.n_free
+        """X and V of every free node, then (q, omega_body) of each rigid body."""
+        return 6 * self.n_free + 7 * len(self.rigid)
 
     def extended(self, X: np.ndarray) -> np.ndarray:
         """Free node positions followed by the fixed winch positions."""
@@ -148,6 +165,9 @@ def build(scn: Scenario) -> SystemModel:
     winch_xyz = winch_positions(scn.geometry)
     scatter_load = np.hstack([mass_incidence, body_sel[:, :n_free].T])
     bodies: tuple[Sphere, Aerostat] = (scn.payload, scn.aerostat)
+    rigid = ()
+    if scn.payload.body == "rigid":
+        rigid = (_rigid_payload(scn, payload, tether_segments, leash_segments, n_seg),)
     return SystemModel(
         scenario=scn, n_tethers=nt, n_tether_segments=nts, n_leash_segments=nls,
         n_free=n_free, payload=payload, aerostat=aerostat,
@@ -180,4 +200,35 @@ def build(scn: Scenario) -> SystemModel:
         body_weight=_frozen([b.mass * scn.atmosphere.gravity for b in bodies]),
         body_buoyancy_per_rho=_frozen(np.array([0.0, scn.aerostat.buoyancy])
                                       / float(air(scn.aerostat.buoyancy_reference_altitude))),
+        rigid=rigid,
     )
+
+
+def _rigid_payload(scn: Scenario, payload: int, tether_segments, leash_segments,
+                   n_seg: int) -> RigidNode:
+    """The payload as a 6-DOF platform (Section 4.3): tether i's top segment ends on attachment
+    i, the leash's first segment starts on the last one (scenario payload.attachments).
+
+    The half-segment masses lumped at the attachments move with the centre (their rotary
+    inertia, a few per cent of the platform's for offsets of metres, is neglected); their
+    weight and drag act at the attachment."""
+    tops, leash_point = scn.payload.attachment_points(scn.n_tethers)
+    points = np.array(list(tops) + [leash_point], float)
+    k = len(points)
+    A = np.zeros((2 * n_seg + 2, k))
+    St = np.zeros((k, n_seg))
+    Sl = np.zeros((k, n_seg + 2))
+    for i, seg in enumerate(tether_segments[:, -1]):  # upper end (b) on attachment i
+        A[seg, i] = 1.0
+        A[n_seg + seg, i] = 0.5
+        St[i, seg] = -1.0  # the tension pulls the b end toward a
+        Sl[i, seg] = 0.5
+    seg = leash_segments[0]  # lower end (a) on the last attachment
+    A[seg, k - 1] = -1.0
+    A[n_seg + seg, k - 1] = 0.5
+    St[k - 1, seg] = 1.0
+    Sl[k - 1, seg] = 0.5
+    body = RigidBody(mass=scn.payload.mass, inertia=np.diag(scn.payload.inertia),
+                     attachments=points, added_mass=0.0)
+    return RigidNode(node=payload, body=body, attach_gather=_frozen(A), attach_tension=_frozen(St),
+                     attach_load=_frozen(Sl))

@@ -28,7 +28,7 @@ from lar_sim.physics import dynamics
 from lar_sim.physics.environment import WindField
 from lar_sim.physics.model import SystemModel
 from lar_sim.simulation.integrators import jacobian
-from lar_sim.simulation.stepping import Simulation
+from lar_sim.simulation.stepping import Simulation, WinchState
 
 
 @dataclass(frozen=True)
@@ -85,10 +85,10 @@ def sampled_modes(model: SystemModel, eq, gains: GainSchedule, law: str = "pid",
     (they difference the distance over the period)."""
     if rate not in ("velocity", "difference"):
         raise ValueError(f"rate must be velocity or difference, got {rate!r}")
-    sim = Simulation(model, eq)
     # The linearisation is about zero reel speed: rate and acceleration limits do not bind for
     # an infinitesimal perturbation, but they would for the finite differences' steps.
-    sim.winches.cfg = replace(sim.winches.cfg, max_rate=1e12, max_acceleration=1e12)
+    sim = Simulation(model, eq, winch=replace(model.scenario.winch, max_rate=1e12,
+                                              max_acceleration=1e12))
     T, nt = sim.period, model.n_tethers
     g = _full_gains(gains)
     totals0 = model.tether_lengths(eq.l0)
@@ -99,24 +99,23 @@ def sampled_modes(model: SystemModel, eq, gains: GainSchedule, law: str = "pid",
 
     def period_map(s):
         y, l_low, L_prev, integral = s[:ny], s[ny:ny + nt], s[ny + nt:ny + 2 * nt], s[ny + 2 * nt:]
-        sim.y = y.copy()
-        sim.l0 = eq.l0.copy()
-        sim.l0[low] = l_low
-        sim.t, sim.k = T, 1
-        w = sim.winches
-        w.total = model.tether_lengths(sim.l0)
-        w.rate = np.zeros(nt)
+        l0 = eq.l0.copy()
+        l0[low] = l_low
+        d = sim.data  # the whole mutable state, set for this sample of the map
+        d.y, d.l0, d.t, d.k = y.copy(), l0, T, 1
+        d.winch = WinchState.at(model.tether_lengths(l0))
         meas = sim.measure()
+        commands = {}
         for i, c in enumerate(ctrls):
             c.set_state(integral[i], L_prev[i], 0.0)
             v = meas.top_velocities[i] if rate == "velocity" else None
-            w.command(i, c.update(T, meas.top_positions[i], eq.desired_cp, v), T)
-        sim.advance(expect_commands=True)
+            commands[i] = c.update(T, meas.top_positions[i], eq.desired_cp, v)
+        sim.advance(expect_commands=True, commands=commands)
         memory = [c.state() for c in ctrls]
-        return np.concatenate((sim.y, sim.l0[low], [m[1] for m in memory], [m[0] for m in memory]))
+        return np.concatenate((d.y, d.l0[low], [m[1] for m in memory], [m[0] for m in memory]))
 
     L0 = np.linalg.norm(eq.positions[model.payload] - model.winches, axis=1)
-    s0 = np.concatenate((dynamics.pack(eq.positions, np.zeros_like(eq.positions)), eq.l0[low],
+    s0 = np.concatenate((dynamics.rest_state(model, eq.positions, eq.attitudes), eq.l0[low],
                          L0, np.zeros(nt)))
     mu = np.linalg.eigvals(jacobian(lambda _t, s: period_map(s), 0.0, s0))
     mu = mu[np.abs(mu) > 1e-12]

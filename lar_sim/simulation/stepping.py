@@ -10,7 +10,7 @@ results agree to round-off.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -35,22 +35,37 @@ def check_winch_range(cfg: WinchConfig, totals: np.ndarray) -> None:
                 f"{cfg.max_length:g}] m: widen the range")
 
 
+@dataclass
+class WinchState:
+    """The mutable state of every winch (part of ``SimData``)."""
+
+    total: np.ndarray  # total unstretched length of each tether [m]
+    target: np.ndarray  # the length each winch reels toward [m]
+    rate: np.ndarray  # reel rate over the current period [m/s]
+    last_command_time: np.ndarray  # [s]
+    holding: np.ndarray  # bool: braked after its controller fell silent
+    failed: np.ndarray  # bool: its tether is cut; the winch is stopped and takes no command
+    rejected: int = 0  # commands refused so far
+
+    @classmethod
+    def at(cls, totals: np.ndarray) -> "WinchState":
+        n = totals.shape
+        return cls(total=totals.astype(float).copy(), target=totals.astype(float).copy(),
+                   rate=np.zeros(n), last_command_time=np.full(n, -math.inf),
+                   holding=np.zeros(n, bool), failed=np.zeros(n, bool))
+
+
 class Winches:
     """Each winch reels its tether toward the commanded total unstretched length, within rate
     and acceleration limits, braking time-optimally; it rejects bad commands and holds (brakes)
     when its controller has been silent longer than the timeout. Reeling changes the tether's
     lowermost segment (l_u1 of Eq. 4.6); ``Simulation`` re-meshes a tether whose lowermost
-    segment has drifted far from the others' length."""
+    segment has drifted far from the others' length. Immutable: the limits and the period; the
+    state is a ``WinchState``."""
 
-    def __init__(self, cfg: WinchConfig, totals: np.ndarray, period: float):
+    def __init__(self, cfg: WinchConfig, period: float):
         self.cfg = cfg
         self.period = period
-        self.total = totals.astype(float).copy()  # total unstretched length of each tether [m]
-        self.target = self.total.copy()
-        self.rate = np.zeros_like(self.total)
-        self.last_command_time = np.full(self.total.shape, -math.inf)
-        self.holding = np.zeros(self.total.shape, bool)
-        self.rejected = 0
 
     def check(self, i: int, total_length: float) -> str | None:
         """Why a command is rejected, or None."""
@@ -63,37 +78,65 @@ class Winches:
                     f"range [{self.cfg.min_length:g}, {self.cfg.max_length:g}] m")
         return None
 
-    def command(self, i: int, total_length: float, t: float) -> str | None:
+    def command(self, s: WinchState, i: int, total_length: float, t: float) -> str | None:
+        """Take a length command; the reason it is refused, or None. A failed winch ignores
+        commands (it is not a fault of the controller)."""
+        if s.failed[i]:
+            return None
         reason = self.check(i, total_length)
         if reason is not None:
-            self.rejected += 1
+            s.rejected += 1
             return reason
-        self.target[i] = total_length
-        self.last_command_time[i] = t
-        self.holding[i] = False
+        s.target[i] = total_length
+        s.last_command_time[i] = t
+        s.holding[i] = False
         return None
 
-    def plan(self, t: float, expect_commands: bool) -> np.ndarray:
+    def plan(self, s: WinchState, t: float, expect_commands: bool) -> np.ndarray:
         """The reel rate of each winch over the coming period."""
         if expect_commands:
-            silent = (t - self.last_command_time) > self.cfg.command_timeout
-            newly = silent & ~self.holding
-            self.holding |= silent
-            self.target = np.where(newly, self.total, self.target)
-        target = np.where(self.holding, self.total, self.target)
-        err = target - self.total
+            silent = (t - s.last_command_time) > self.cfg.command_timeout
+            newly = silent & ~s.holding
+            s.holding |= silent
+            s.target = np.where(newly, s.total, s.target)
+        target = np.where(s.holding | s.failed, s.total, s.target)
+        err = target - s.total
         a, T = self.cfg.max_acceleration, self.period
         # The fastest rate from which braking by a T per period still stops on the target:
         # periods at v, v - aT, ..., aT cover (v^2 + v a T) / (2a) <= |err|.
         v_brake = 0.5 * (np.sqrt((a * T) ** 2 + 8.0 * a * np.abs(err)) - a * T)
         v_des = np.sign(err) * np.minimum.reduce(
             [np.full(err.shape, self.cfg.max_rate), v_brake, np.abs(err) / T])
-        v = np.clip(v_des, self.rate - a * T, self.rate + a * T)
-        self.rate = v
+        v = np.clip(v_des, s.rate - a * T, s.rate + a * T)
+        v = np.where(s.failed, 0.0, v)  # a cut tether's winch stops at once
+        s.rate = v
         return v
 
-    def finish_period(self):
-        self.total = self.total + self.rate * self.period
+    def finish_period(self, s: WinchState) -> None:
+        s.total = s.total + s.rate * self.period
+
+
+@dataclass
+class SimData:
+    """All the mutable state of a run (MuJoCo's mjData beside the immutable model): what
+    ``Simulation.advance`` changes, and all that a checkpoint or a linearisation must set."""
+
+    t: float  # [s]
+    k: int  # control periods completed; t = k * period without accumulated round-off
+    y: np.ndarray  # dynamics state (X, V, rigid attitudes), see lar_sim.physics.dynamics
+    l0: np.ndarray  # unstretched length of every segment [m]
+    winch: WinchState
+    alive: np.ndarray  # (n_seg,) 1.0 where a segment carries load, 0.0 once cut
+    cp_desired: np.ndarray  # the CP setpoint the error is measured against
+    basis: np.ndarray  # focal-plane basis of that setpoint (cp_error's axes)
+    remeshes: int = 0
+    rhs_evaluations: int = 0
+    events: list = field(default_factory=list)  # (t, text) of each event that happened
+
+    def set_setpoint(self, cp: np.ndarray) -> None:
+        self.cp_desired = np.asarray(cp, float)
+        _, za, az = pointing_of(self.cp_desired)
+        self.basis = focal_plane_basis(za, az)
 
 
 @dataclass
@@ -119,35 +162,38 @@ class Measurement:
     holding: np.ndarray  # (n_t,) bool
     slack_segments: int
     node_positions: np.ndarray  # (n_ext, 3)
+    payload_attitude: np.ndarray  # unit quaternion (w, x, y, z), identity for a point payload
+    failed: np.ndarray  # (n_t,) bool: the tether is cut, its winch stopped
 
 
 class Simulation:
-    """Dynamics + winches from an equilibrium; ``advance()`` integrates one control period."""
+    """Dynamics + winches + events from an equilibrium. The run's immutable setup (model, wind,
+    step) lives here, its mutable state in ``self.data`` (a ``SimData``); ``advance()``
+    integrates one control period of ``data``."""
 
     def __init__(self, model: SystemModel, start: Equilibrium, wind: WindField | None = None,
                  time_step: float | None = None, period: float | None = None,
-                 cp_desired: np.ndarray | None = None):
+                 cp_desired: np.ndarray | None = None, winch: WinchConfig | None = None):
         scn = model.scenario
         self.model = model
         self.wind = wind or WindField(model.mean_wind)
         self.period = scn.controller.period if period is None else period
-        self.y = dynamics.pack(start.positions, np.zeros_like(start.positions))
-        self.l0 = start.l0.copy()
-        self.t = 0.0
-        self.k = 0  # periods completed; t = k * period without accumulated round-off
         self.lower = model.lowermost()
-        self.cp_desired = start.desired_cp if cp_desired is None else np.asarray(cp_desired)
-        _, za, az = pointing_of(self.cp_desired)
-        self.basis = focal_plane_basis(za, az)
-        self.winches = Winches(scn.winch, model.tether_lengths(self.l0), self.period)
-        self.remeshes = 0
-        self._rate = np.zeros(model.n_segments)
-        self.h_max = self.limiting_eigenvalue = None
+        self.winches = Winches(scn.winch if winch is None else winch, self.period)
+        cp = start.desired_cp if cp_desired is None else np.asarray(cp_desired, float)
+        y = dynamics.rest_state(model, start.positions, start.attitudes)
+        self.data = SimData(t=0.0, k=0, y=y, l0=start.l0.copy(),
+                            winch=WinchState.at(model.tether_lengths(start.l0)),
+                            alive=np.ones(model.n_segments), cp_desired=cp, basis=np.eye(3))
+        self.data.set_setpoint(cp)
+        ev = scn.events
+        self.cut = None if ev.cut_tether == 0 else (ev.cut_tether - 1, ev.cut_time, ev.cut_end)
+        self.ground = scn.geometry.winch_height
         dt = scn.integrator.time_step if time_step is None else time_step
-        check_winch_range(scn.winch, self.winches.total)
-        inp = dynamics.make_inputs(model, start.positions, self.l0)
+        check_winch_range(scn.winch, self.data.winch.total)
+        inp = dynamics.make_inputs(model, y, self.data.l0)
         self.h_max, self.limiting_eigenvalue = stable_step(
-            lambda t, y: dynamics.rhs(model, t, y, inp, self.wind), 0.0, self.y)
+            lambda t, yy: dynamics.rhs(model, t, yy, inp, self.wind), 0.0, y)
         if dt <= 0:
             dt, self.steps_per_period = step_for_period(
                 self.h_max, scn.integrator.stability_safety, self.period)
@@ -161,39 +207,102 @@ class Simulation:
                     f"{self.limiting_eigenvalue.real:.4g} 1/s): the run would diverge; use at most "
                     f"{scn.integrator.stability_safety * self.h_max:.3g} s, or 0 to choose it")
         self.dt = dt
-        self.rhs_evaluations = 0
 
-    # -- state access ------------------------------------------------------------------------
+    # -- state access (read-only views of self.data) -----------------------------------------
+    @property
+    def t(self) -> float:
+        return self.data.t
+
+    @property
+    def y(self) -> np.ndarray:
+        return self.data.y
+
+    @property
+    def l0(self) -> np.ndarray:
+        return self.data.l0
+
+    @property
+    def cp_desired(self) -> np.ndarray:
+        return self.data.cp_desired
+
+    @cp_desired.setter
+    def cp_desired(self, cp) -> None:
+        self.data.set_setpoint(cp)
+
+    @property
+    def remeshes(self) -> int:
+        return self.data.remeshes
+
+    @property
+    def rhs_evaluations(self) -> int:
+        return self.data.rhs_evaluations
+
     @property
     def X(self):
-        return dynamics.split(self.model, self.y)[0]
+        return dynamics.split(self.model, self.data.y)[0]
 
     @property
     def V(self):
-        return dynamics.split(self.model, self.y)[1]
+        return dynamics.split(self.model, self.data.y)[1]
+
+    @property
+    def attitudes(self) -> list:
+        """(q, omega_body) of each rigid body."""
+        return dynamics.attitudes(self.model, self.data.y)
+
+    def command(self, i: int, total_length: float) -> str | None:
+        """Give winch i a length command now; the reason it is refused, or None."""
+        return self.winches.command(self.data.winch, i, total_length, self.data.t)
 
     def measure(self) -> Measurement:
-        m = self.model
-        X, V = dynamics.split(m, self.y)
-        _, _, va, vb, length, tangent = dynamics.segment_kinematics(m, X, V)
-        rate = np.einsum("ij,ij->i", vb - va, tangent)
-        f = dynamics.internal_force(m, length, self.l0, rate)
+        m, d = self.model, self.data
+        X, V = dynamics.split(m, d.y)
+        att = dynamics.attitudes(m, d.y)
+        length, _, rate = dynamics.segment_state(m, X, V, att)
+        f = dynamics.internal_force(m, length, d.l0, rate, d.alive)
         pts = X[[m.payload, m.aerostat]]
-        wind = self.wind.velocity(self.t, pts, ids=[m.n_segments, m.n_segments + 1])
+        wind = self.wind.velocity(d.t, pts, ids=[m.n_segments, m.n_segments + 1])
         winch_t = f[self.lower]
+        q = att[0][0].copy() if att else np.array([1.0, 0.0, 0.0, 0.0])
+        w = d.winch
         return Measurement(
-            t=self.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),
+            t=d.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),
             aerostat_position=X[m.aerostat].copy(), aerostat_velocity=V[m.aerostat].copy(),
             top_positions=np.repeat(X[m.payload][None, :], m.n_tethers, axis=0),
             top_velocities=np.repeat(V[m.payload][None, :], m.n_tethers, axis=0),
-            lengths=self.winches.total.copy(), reel_rates=self.winches.rate.copy(),
+            lengths=w.total.copy(), reel_rates=w.rate.copy(),
             winch_tensions=winch_t, top_tensions=f[m.tether_segments[:, -1]],
             leash_tension=float(f[m.leash_segments[0]]),
             wind_payload=wind[0], wind_aerostat=wind[1],
-            cp_error=cp_error(X[m.payload], self.cp_desired, self.basis),
-            winch_power=-winch_t * self.winches.rate, holding=self.winches.holding.copy(),
-            slack_segments=int(np.sum(length <= self.l0)),
-            node_positions=m.extended(X))
+            cp_error=cp_error(X[m.payload], d.cp_desired, d.basis),
+            winch_power=-winch_t * w.rate, holding=w.holding.copy(),
+            slack_segments=int(np.sum((length <= d.l0) & (d.alive > 0))),
+            node_positions=m.extended(X), payload_attitude=q, failed=w.failed.copy())
+
+    # -- events --------------------------------------------------------------------------------
+    def apply_events(self) -> None:
+        """The scenario's tether cut, at the first period that starts at or after its time: the
+        cut segment carries no load from then on, its winch stops and reports failed."""
+        d = self.data
+        if self.cut is None or d.winch.failed[self.cut[0]] or d.t < self.cut[1] - 1e-9:
+            return
+        i, _, end = self.cut
+        segs = self.model.tether_segments[i]
+        d.alive[segs[0] if end == "winch" else segs[-1]] = 0.0
+        d.winch.failed[i] = True
+        d.events.append((d.t, f"tether {i + 1} cut at its {'winch' if end == 'winch' else 'top'}"))
+
+    def _ground(self, y: np.ndarray) -> np.ndarray:
+        """A cut tether's nodes that reach the ground stay there (friction-locked: no bounce,
+        no sliding; ground contact is not otherwise modelled)."""
+        m = self.model
+        X, V = dynamics.split(m, y)
+        for i in np.flatnonzero(self.data.winch.failed):
+            nodes = m.tether_nodes[i][1:-1]
+            below = nodes[X[nodes, 2] < self.ground]
+            X[below, 2] = self.ground
+            V[below] = 0.0
+        return y
 
     # -- time stepping -----------------------------------------------------------------------
     def remesh(self) -> None:
@@ -202,17 +311,18 @@ class Simulation:
         (a long re-pointing reels hundreds of metres): the tether's unstretched length is split
         equally again and its internal nodes are moved, with their velocities, to the new
         material points, interpolated along the present shape by unstretched arc length from
-        the CP (the material near the CP does not move when the winch reels)."""
-        m = self.model
-        X, V = dynamics.split(m, self.y)
+        the CP (the material near the CP does not move when the winch reels). A cut tether is
+        not reeled, so never re-meshed."""
+        m, d = self.model, self.data
+        X, V = dynamics.split(m, d.y)
         P, U = m.extended(X), np.concatenate((V, np.zeros((m.n_tethers, 3))))
         changed = False
         lo, hi = m.scenario.integrator.remesh_min_ratio, m.scenario.integrator.remesh_max_ratio
         for i in range(m.n_tethers):
             segs = m.tether_segments[i]
-            l0 = self.l0[segs]
+            l0 = d.l0[segs]
             mean_other = float(np.mean(l0[1:]))
-            if lo * mean_other <= l0[0] <= hi * mean_other:
+            if d.winch.failed[i] or lo * mean_other <= l0[0] <= hi * mean_other:
                 continue
             nodes = m.tether_nodes[i]
             s_old = np.concatenate(([0.0], np.cumsum(l0[::-1])))[::-1]  # from the CP, per node
@@ -222,32 +332,47 @@ class Simulation:
             for c in range(3):
                 P[nodes[1:-1], c] = np.interp(s_new[1:-1], s_old[::-1], P[nodes, c][::-1])
                 U[nodes[1:-1], c] = np.interp(s_new[1:-1], s_old[::-1], U[nodes, c][::-1])
-            self.l0[segs] = L / n
+            d.l0[segs] = L / n
             changed = True
-            self.remeshes += 1
+            d.remeshes += 1
         if changed:
-            self.y = dynamics.pack(P[:m.n_free], U[:m.n_free])
+            d.y = dynamics.pack(P[:m.n_free], U[:m.n_free], dynamics.attitudes(m, d.y))
 
-    def advance(self, expect_commands: bool = False) -> None:
-        """Integrate one control period with the winch rates planned now."""
-        m = self.model
+    def advance(self, expect_commands: bool = False, commands: dict | None = None) -> dict:
+        """Integrate one control period: take ``commands`` ({tether index: total length}), apply
+        due events, plan the winch rates, run the RK4 steps. Returns the refused commands'
+        reasons by tether index."""
+        m, d = self.model, self.data
+        refused = {}
+        for i, value in (commands or {}).items():
+            reason = self.command(i, value)
+            if reason is not None:
+                refused[i] = reason
+        self.apply_events()
         self.remesh()
-        v = self.winches.plan(self.t, expect_commands)
-        self._rate = np.zeros(m.n_segments)
-        self._rate[self.lower] = v
-        X = dynamics.split(m, self.y)[0]
-        inv_mass = (1.0 / dynamics.node_masses(m, X, self.l0))[:, None]
-        t0, l0_start = self.t, self.l0
-        y, h = self.y, self.dt
+        v = self.winches.plan(d.winch, d.t, expect_commands)
+        rate = np.zeros(m.n_segments)
+        rate[self.lower] = v
+        inv_mass = (1.0 / dynamics.node_masses(m, dynamics.split(m, d.y)[0], d.l0,
+                                               dynamics.attitudes(m, d.y)))[:, None]
+        t0, l0_start = d.t, d.l0
+        alive = None if d.alive.all() else d.alive
+        y, h = d.y, self.dt
+        rigid, grounded = bool(m.rigid), bool(d.winch.failed.any())
         for k in range(self.steps_per_period):
             ts = t0 + k * h
-            inp = dynamics.StepInputs(l0_start + self._rate * (ts - t0), self._rate, ts, inv_mass)
+            inp = dynamics.StepInputs(l0_start + rate * (ts - t0), rate, ts, inv_mass, alive)
             y = rk4_step(lambda t, yy: dynamics.rhs(m, t, yy, inp, self.wind), ts, y, h)
-        self.rhs_evaluations += 4 * self.steps_per_period
+            if rigid:
+                y = dynamics.normalize(m, y)
+            if grounded:
+                y = self._ground(y)
+        d.rhs_evaluations += 4 * self.steps_per_period
         if not np.all(np.isfinite(y)):
             raise SimulationError(f"the dynamics diverged near t = {t0:.3f} s (non-finite state)")
-        self.y = y
-        self.winches.finish_period()
-        self.l0 = l0_start + self._rate * self.period
-        self.k += 1
-        self.t = self.k * self.period
+        d.y = y
+        self.winches.finish_period(d.winch)
+        d.l0 = l0_start + rate * self.period
+        d.k += 1
+        d.t = d.k * self.period
+        return refused

@@ -27,6 +27,7 @@ class Equilibrium:
     top_tensions: np.ndarray  # (n_tethers,) [N]
     leash_tension: float  # at the CP [N]
     details: dict = field(default_factory=dict)
+    attitudes: tuple | None = None  # unit quaternion of each rigid body (None: all unrotated)
 
     def tether_lengths(self, model: SystemModel) -> np.ndarray:
         return model.tether_lengths(self.l0)

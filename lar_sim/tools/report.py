@@ -47,6 +47,7 @@ def _table(path, topic: str, rows: list) -> np.ndarray:
 def load_run(path) -> dict:
     """Time series of a log (numpy arrays keyed by name), and its metadata."""
     rows = {k: [] for k in TOPICS}
+    failures: dict[int, float] = {}  # tether index -> first time its winch reported failed
     for topic, type_name, t_ns, m in read_messages(path, topics=TOPICS):
         if type_name != TYPES[topic]:
             raise LogError(f"'{path}': {topic} has type {type_name}, not {TYPES[topic]}: "
@@ -60,6 +61,9 @@ def load_run(path) -> dict:
                                f"{len(m.position)} positions, {len(m.velocity)} velocities and "
                                f"{len(m.effort)} efforts (one of each per tether): not a lar_sim run")
             rows[topic].append((t, *m.position, *m.velocity, *m.effort))
+            for i, name in enumerate(m.name):
+                if name.endswith(msgs.FAILED_SUFFIX) and i not in failures:
+                    failures[i] = t
         elif topic in ("/lar/aerostat/pose", "/lar/payload/pose"):
             p = m.pose.position
             rows[topic].append((t, p.x, p.y, p.z))
@@ -76,7 +80,14 @@ def load_run(path) -> dict:
         raise LogError(f"'{path}': /lar/winches/power holds {data['winches_power'].shape[1] - 1} "
                        f"values, /lar/winches/state {n} tethers: not a lar_sim run")
     meta = read_metadata(path).get("lar_sim", {})
-    return {"data": data, "meta": meta}
+    return {"data": data, "meta": meta, "failures": failures}
+
+
+def _mark_failures(axes, failures: dict) -> None:
+    """A dashed line at each winch failure (a tether cut), labelled on the first axes."""
+    for i, t in sorted(failures.items(), key=lambda kv: kv[1]):
+        for k, a in enumerate(axes):
+            a.axvline(t, color="k", ls="--", lw=1, label=f"tether {i + 1} cut" if k == 0 else None)
 
 
 def _control_start(meta: dict) -> float:
@@ -149,14 +160,17 @@ def summarize_run(run: dict) -> dict:
         if lo.any() and hi.any():
             res["response_per_gust_low"] = float(np.nanmean(H[lo]))  # m per m/s
             res["response_per_gust_high"] = float(np.nanmean(H[hi]))
+    for i, t_fail in sorted(run.get("failures", {}).items()):
+        res[f"tether_{i + 1}_failed_at"] = float(t_fail)
     return res
 
 
-def _series_figure(plt, path, t, columns, labels, ylabel):
-    """One time-series PNG: each column of ``columns`` against t."""
+def _series_figure(plt, path, t, columns, labels, ylabel, failures=None):
+    """One time-series PNG: each column of ``columns`` against t (and the winch failures)."""
     fig, ax = plt.subplots(figsize=(8, 4))
     for k, lab in enumerate(labels):
         ax.plot(t, columns[:, k], label=lab)
+    _mark_failures([ax], failures or {})
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
     ax.legend()
@@ -207,6 +221,8 @@ def _write_figures(plt, out_dir: Path, run: dict, s: dict) -> list[str]:
     ax[1].plot(t, e[:, 3], color="C3")
     ax[1].set_ylabel("out of the focal plane [m]")
     ax[1].set_xlabel("time [s]")
+    _mark_failures(ax, run.get("failures", {}))
+    ax[0].legend()
     for a in ax:
         a.grid(alpha=0.3)
     fig.suptitle(f"CP error ({s['name']}, {'controlled' if s['control'] == 'True' else 'uncontrolled'}, seed {s['seed']})")
@@ -218,7 +234,7 @@ def _write_figures(plt, out_dir: Path, run: dict, s: dict) -> list[str]:
     n = (ws.shape[1] - 1) // 3
     names = [f"tether {i + 1}" for i in range(n)]
     _series_figure(plt, out_dir / "tensions.png", ws[:, 0], ws[:, 1 + 2 * n:] / 1e3, names,
-                   "winch tension [kN]")
+                   "winch tension [kN]", failures=run.get("failures", {}))
     written = ["cp_error.png", "tensions.png"]
     if "aerostat_pose" in d:
         a = d["aerostat_pose"]

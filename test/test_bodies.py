@@ -1,0 +1,153 @@
+"""Bodies and events in the core (issue 9): a rigid payload platform with attachment points,
+its equilibrium with forces and moments, and a tether cut mid-run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lar_control import GainSchedule, make_controller
+from lar_sim import scenario as scenario_mod
+from lar_sim import statics
+from lar_sim.errors import ScenarioError
+from lar_sim.physics import dynamics
+from lar_sim.physics.model import build
+from lar_sim.physics.turbulence import wind_for
+from lar_sim.simulation.stepping import Simulation
+
+
+def closed_loop(scn, duration: float, seed: int = 3):
+    """Turbulent closed-loop run (Eq. 4.6 per winch, lockstep as the nodes run it): the payload
+    trajectory, one row per control period, and the final Simulation."""
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    sim = Simulation(model, eq, wind=wind_for(model, eq.positions, duration, seed))
+    gains = GainSchedule.from_scenario(scn.controller)
+    limits = (scn.winch.min_length, scn.winch.max_length)
+    lengths = model.tether_lengths(eq.l0)
+    ctrls = [make_controller(scn.controller.law, model.winches, i, lengths[i], gains,
+                             scn.controller.period, sim.cp_desired, limits)
+             for i in range(model.n_tethers)]
+    path = []
+    for _ in range(int(round(duration / sim.period))):
+        meas = sim.measure()
+        path.append(meas.payload_position)
+        sim.advance(expect_commands=True, commands={
+            i: c.update(meas.t, meas.top_positions[i], sim.cp_desired, meas.top_velocities[i])
+            for i, c in enumerate(ctrls)})
+    return np.array(path), sim
+
+
+@pytest.fixture(scope="module")
+def turbulent():
+    return scenario_mod.load("triple_sphere").with_overrides(**{
+        "wind.turbulence.enabled": True, "controller.start_delay": 5.0,
+        "controller.gain_ramp_time": 10.0})
+
+
+def test_rigid_payload_attached_at_its_centre_moves_as_the_point_payload(turbulent):
+    """Must-show 2: the payload as a 6-DOF body with every tether and the leash at its centre
+    follows the point payload's trajectory to 1e-9 m over 60 s of turbulence, closed loop (no
+    moment acts, so the attitude stays the identity and omega zero)."""
+    point, _ = closed_loop(turbulent, 60.0)
+    rigid, sim = closed_loop(turbulent.with_overrides(**{"payload.body": "rigid"}), 60.0)
+    assert sim.y.size == sim.model.n_states == 6 * sim.model.n_free + 7
+    assert np.max(np.abs(rigid - point)) <= 1e-9
+    assert np.ptp(point[:, 0]) > 0.01  # the gusts did move the payload
+    q, w = sim.attitudes[0]
+    assert np.max(np.abs(q - [1, 0, 0, 0])) <= 1e-12 and np.max(np.abs(w)) <= 1e-12
+
+
+def offset_scenario(radius: float = 3.0):
+    """Each tether on a rigid payload 3 m from its centre, horizontally toward its winch; the
+    leash at the centre of the platform's top, 3 m up."""
+    scn = scenario_mod.load("triple_sphere")
+    az = np.radians(scn.geometry.winch_azimuths_deg)
+    pts = [[radius * np.cos(a), radius * np.sin(a), 0.0] for a in az] + [[0.0, 0.0, radius]]
+    return scn.with_overrides(**{"payload.body": "rigid",
+                                 "payload.attachments": [float(v) for p in pts for v in p]})
+
+
+@pytest.mark.parametrize("zenith", [0.0, 60.0])
+def test_offset_attachments_give_a_balanced_equilibrium_that_does_not_drift(zenith):
+    """Must-show 4: tethers 3 m from the payload centre. The refined equilibrium balances every
+    node's force and the platform's moment to 1e-6 (N, N m); from it, 20 s open loop moves the CP
+    by less than 0.1 mm and turns the platform by less than 1e-6 rad."""
+    model = build(offset_scenario())
+    eq = statics.equilibrium(model, zenith, 0.0)
+    assert eq.residual_force <= 1e-6 and eq.details["residual_moment"] <= 1e-6
+    q0 = eq.attitudes[0]
+    X = eq.positions
+    F, _, M = dynamics.loads(model, 0.0, X, np.zeros_like(X), eq.l0,
+                             Simulation(model, eq).wind, [(q0, np.zeros(3))])
+    assert np.max(np.abs(F)) <= 1e-6 and np.max(np.abs(M[0])) <= 1e-6
+    # the offsets matter: the tops are 3 m away, so the lengths differ from the point payload's
+    point = statics.equilibrium(build(scenario_mod.load("triple_sphere")), zenith, 0.0)
+    assert np.max(np.abs(eq.tether_lengths(model) - point.tether_lengths(model))) > 1.0
+    sim = Simulation(model, eq)
+    err, turn = [], []
+    for _ in range(2000):
+        sim.advance()
+        err.append(np.abs(sim.measure().cp_error))
+        q = sim.attitudes[0][0]
+        turn.append(2 * np.arccos(min(1.0, abs(float(q @ q0)))))
+    assert np.max(err) <= 1e-4
+    assert max(turn) <= 1e-6
+
+
+def test_a_point_payload_refuses_offsets_and_the_count_must_match():
+    scn = scenario_mod.load("triple_sphere")
+    with pytest.raises(ScenarioError, match="a point payload has every tether at its centre"):
+        scn.with_overrides(**{"payload.attachments": [0.0] * 11 + [1.0]})
+    with pytest.raises(ScenarioError, match="needs 4 .12 numbers"):
+        scn.with_overrides(**{"payload.attachments": [0.0] * 9})
+    with pytest.raises(ScenarioError, match="tethers 1..3"):
+        scn.with_overrides(**{"events.cut_tether": 4})
+
+
+@pytest.mark.parametrize("end", ["winch", "top"])
+def test_tether_cut_mid_run(turbulent, end):
+    """A tether cut at t = 20 s: the run goes on to 40 s with finite state; from the cut the cut
+    segment carries nothing, its winch stops and reports failed, the two remaining tethers still
+    carry the aerostat's lift (each above 5 kN at some time in the last 10 s; they recoil and go
+    slack for moments after the cut), the CP is lost (more than 10 m off by the end: two
+    tethers cannot hold a point), the cut tether's nodes never sink below the ground, and the
+    event is recorded once."""
+    scn = turbulent.with_overrides(**{"events.cut_tether": 2, "events.cut_time": 20.0,
+                                      "events.cut_end": end})
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    sim = Simulation(model, eq, wind=wind_for(model, eq.positions, 40.0, 5))
+    gains = GainSchedule.from_scenario(scn.controller)
+    lengths = model.tether_lengths(eq.l0)
+    ctrls = [make_controller("pid", model.winches, i, lengths[i], gains, sim.period,
+                             sim.cp_desired, (scn.winch.min_length, scn.winch.max_length))
+             for i in range(3)]
+    before = after = None
+    length_at_cut = None
+    late_top = np.zeros(3)
+    for _ in range(4000):
+        meas = sim.measure()
+        if meas.t >= 20.0 and length_at_cut is None:
+            length_at_cut = meas.lengths[1]
+        if 19.0 <= meas.t < 19.01:
+            before = meas
+        sim.advance(expect_commands=True, commands={
+            i: c.update(meas.t, meas.top_positions[i], sim.cp_desired, meas.top_velocities[i])
+            for i, c in enumerate(ctrls)})
+        if meas.t > 20.0:
+            seg = model.tether_segments[1, 0 if end == "winch" else -1]
+            assert meas.failed[1] and not meas.failed[[0, 2]].any()
+            assert (meas.winch_tensions if end == "winch" else meas.top_tensions)[1] == 0.0
+            assert sim.data.alive[seg] == 0.0
+            if meas.t >= 30.0:
+                late_top = np.maximum(late_top, meas.top_tensions)
+            assert meas.lengths[1] == length_at_cut  # its winch stopped
+            nodes = model.tether_nodes[1][1:-1]
+            assert np.min(model.extended(sim.X)[nodes, 2]) >= model.scenario.geometry.winch_height
+    after = sim.measure()
+    assert not before.failed.any() and after.failed[1]
+    assert min(late_top[[0, 2]]) > 5e3
+    assert np.linalg.norm(after.cp_error) > 10.0 and np.linalg.norm(before.cp_error) < 1.0
+    assert np.all(np.isfinite(sim.y))
+    assert sim.data.events == [(20.0, f"tether 2 cut at its {end}")]
