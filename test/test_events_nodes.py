@@ -1,0 +1,93 @@
+"""A tether cut through the ROS 2 node graph (issue 9, must-show 5): the run completes, the
+failed winch is reported on /diagnostics and in /lar/winches/state, and `lar-sim report` plots
+the CP error and the remaining tensions with the cut marked. Real processes, a ROS domain of
+the test run's own on localhost, every process stopped by pid."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from rosproc import ROOT, Procs, env, isolate_domain, scenario_file
+
+isolate_domain()
+pytest.importorskip("rclpy")
+
+from lar_sim.io import mcap_log  # noqa: E402
+from lar_sim.io.messages import FAILED_SUFFIX  # noqa: E402
+
+
+@pytest.fixture
+def procs():
+    p = Procs()
+    yield p
+    p.stop_all()
+
+
+def cut_scenario(tmp_path, t_cut: float):
+    return scenario_file(tmp_path, **{
+        "      cut_tether: 0 ": "      cut_tether: 2 ",
+        "      cut_time: 60.0 ": f"      cut_time: {t_cut} "})
+
+
+def bringup_with_cut(procs, tmp_path, clock: str, t_cut: float, duration: float):
+    """Bring the graph up on a scenario cutting tether 2 at its winch at t_cut; the log."""
+    log = tmp_path / "cut.mcap"
+    p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup",
+                     str(cut_scenario(tmp_path, t_cut)), "--clock", clock,
+                     "--duration", str(duration), "--out", str(log)], tmp_path / "bringup.log")
+    rc = p.wait(120 + 3 * duration)
+    text = (tmp_path / "bringup.log").read_text()
+    assert rc == 0, text[-3000:]
+    assert "Traceback" not in text, text[-3000:]
+    return log
+
+
+def check_cut_log(log, tmp_path, t_cut: float, period: float):
+    """The log reports tether 2's winch failed from the cut on, never before, the others never;
+    the report marks it and plots the tensions."""
+    first_failed, diag_error, states_after = None, None, 0
+    for topic, _, t_ns, m in mcap_log.read_messages(log, topics=["/lar/winches/state",
+                                                                  "/diagnostics"]):
+        t = t_ns * 1e-9
+        if topic == "/lar/winches/state":
+            failed = [n.endswith(FAILED_SUFFIX) for n in m.name]
+            assert failed[0] is False and failed[2] is False
+            if failed[1] and first_failed is None:
+                first_failed = t
+            if first_failed is not None:
+                assert failed[1], f"tether 2 reported working again at t = {t:.3f} s"
+                states_after += 1
+                assert m.effort[1] == 0.0  # the cut segment carries nothing
+        else:
+            for s in m.status:
+                if s.name == "lar_sim/winch_2" and s.level == 2 and diag_error is None:
+                    diag_error = t
+                    assert "tether cut" in s.message
+    assert first_failed is not None and t_cut - 1e-9 <= first_failed <= t_cut + 0.02 + period
+    assert diag_error is not None and t_cut <= diag_error <= t_cut + 1.0 + period
+    assert states_after > 10
+    out = tmp_path / "report"
+    r = subprocess.run([sys.executable, "-m", "lar_sim.tools.cli", "report", str(log), "--out",
+                        str(out)], env=env(), cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["tether_2_failed_at"] == pytest.approx(first_failed, abs=1e-9)
+    assert (out / "tensions.png").stat().st_size > 10_000
+    assert (out / "cp_error.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_tether_cut_through_the_node_graph(procs, tmp_path, clock):
+    """Cut at t = 2 s of a 5 s run, in lockstep and in real time."""
+    log = bringup_with_cut(procs, tmp_path, clock, 2.0, 5.0)
+    check_cut_log(log, tmp_path, 2.0, 0.01)
+
+
+@pytest.mark.long
+def test_tether_cut_at_60_seconds_through_the_lockstep_graph(procs, tmp_path):
+    """The issue's case: cut at t = 60 s of a 90 s lockstep run."""
+    log = bringup_with_cut(procs, tmp_path, "lockstep", 60.0, 90.0)
+    check_cut_log(log, tmp_path, 60.0, 0.01)
