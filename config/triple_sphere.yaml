@@ -11,9 +11,17 @@
 
     geometry:
       focal_radius: 500.0        # R, thesis Section 3.1 / Fig. 1.3
-      winch_radius: 1200.0       # winch circle radius, the LAR layout the thesis' triple-tether cases use
-      winch_azimuths_deg: [0.0, 120.0, 240.0]   # X axis toward winch 1 (thesis Section 2.1)
-      winch_height: 0.0          # winches at ground level, reflector centre at the origin
+
+    # The main tethers, one value per tether in every list (ROS 2 parameters hold arrays, not
+    # lists of maps), all of the `tether` cable below. Their count sets the system: controllers,
+    # topics, JointState names and plots follow it.
+    tethers:
+      winch_azimuth_deg: [0.0, 120.0, 240.0]   # X axis toward winch 1 (thesis Section 2.1)
+      winch_radius: [1200.0, 1200.0, 1200.0]   # [m] the LAR layout of the thesis' triple-tether cases
+      winch_height: [0.0, 0.0, 0.0]            # [m] at ground level, reflector centre at the origin
+      # Where each tether's top ends on the payload, body frame [m], x y z per tether: all at the
+      # centre, the thesis' point payload (Section 3.1.2). A point payload admits only zeros.
+      attachment: [0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0]
 
     pointing:
       zenith_deg: 0.0            # Table 3.3 case 1
@@ -103,9 +111,8 @@
       # payload: a uniform 6 m sphere of 500 kg, 2/5 m r^2 = 1800. A sphere's potential flow adds
       # no rotary inertia, so there is no added inertia.
       inertia: [1800.0, 1800.0, 1800.0]
-      # Body-frame attachment points [m]: x, y, z for tethers 1, 2, 3, then the leash. All at the
-      # centre: the thesis' point payload (Section 3.1.2). A point payload admits only zeros.
-      attachments: [0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0,  0.0, 0.0, 0.0]
+      # Where the leash starts on the payload, body frame [m]: its centre (Section 3.1.2).
+      leash_attachment: [0.0, 0.0, 0.0]
 
     events:                      # not in the thesis: a failure to test a controller against
       cut_tether: 0              # tether number cut during the run (1..n); 0: no cut

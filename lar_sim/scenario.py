@@ -22,9 +22,21 @@ from lar_sim.errors import ScenarioError
 @dataclass(frozen=True)
 class Geometry:
     focal_radius: float  # R [m], Section 3.1
-    winch_radius: float  # distance of each winch from the reflector centre [m]
-    winch_azimuths_deg: tuple  # azimuth of each winch from +X [deg]
-    winch_height: float  # Z of the winches [m]
+
+
+@dataclass(frozen=True)
+class Tethers:
+    """The main tethers, one value per tether in every list (a ROS 2 parameter file holds
+    arrays, not lists of maps). Every tether is of the ``tether`` cable."""
+
+    winch_azimuth_deg: tuple  # azimuth of each winch from +X [deg]
+    winch_radius: tuple  # distance of each winch from the reflector centre [m]
+    winch_height: tuple  # Z of each winch [m]
+    attachment: tuple  # where each tether's top ends on the payload: x, y, z per tether, body frame [m]
+
+    @property
+    def count(self) -> int:
+        return len(self.winch_azimuth_deg)
 
 
 @dataclass(frozen=True)
@@ -115,13 +127,7 @@ class Sphere:
 class Payload(Sphere):
     body: str  # "point" (3 DOF, Section 3.1.2) or "rigid" (6 DOF, Section 4.3)
     inertia: tuple  # principal moments about the centre, body frame [kg m^2] (rigid only)
-    attachments: tuple  # body-frame points [m]: 3 numbers per tether, then the leash's
-
-    def attachment_points(self, n_tethers: int) -> tuple:
-        """((x, y, z) per tether, (x, y, z) of the leash)."""
-        a = self.attachments
-        pts = tuple(tuple(a[3 * i:3 * i + 3]) for i in range(n_tethers + 1))
-        return pts[:-1], pts[-1]
+    leash_attachment: tuple  # where the leash starts on the payload, body frame [m]
 
 
 @dataclass(frozen=True)
@@ -192,6 +198,7 @@ class Scenario:
     seed: int
     duration: float
     geometry: Geometry
+    tethers: Tethers
     pointing: Pointing
     atmosphere: Atmosphere
     wind: Wind
@@ -209,7 +216,13 @@ class Scenario:
 
     @property
     def n_tethers(self) -> int:
-        return len(self.geometry.winch_azimuths_deg)
+        return self.tethers.count
+
+    def attachment_points(self) -> tuple:
+        """((x, y, z) of each tether's top on the payload, (x, y, z) of the leash), body frame."""
+        a = self.tethers.attachment
+        return (tuple(tuple(a[3 * i:3 * i + 3]) for i in range(self.n_tethers)),
+                tuple(self.payload.leash_attachment))
 
     def with_overrides(self, **kw) -> "Scenario":
         """Copy with dotted-name overrides, e.g. ``{"pointing.zenith_deg": 60.0}``."""
@@ -273,6 +286,9 @@ def _build(cls, data, prefix: str, source_text: str = ""):
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.name != "source_text"]
     unknown = sorted(set(data) - set(names))
+    moved = [f"'{prefix}{k}' is now '{MOVED[prefix + k]}'" for k in unknown if prefix + k in MOVED]
+    if moved:
+        raise ScenarioError("scenario key moved: " + "; ".join(moved) + " (one value per tether)")
     if unknown:
         raise ScenarioError(
             "unknown scenario key " + ", ".join(f"'{prefix}{k}'" for k in unknown)
@@ -292,6 +308,12 @@ def _build(cls, data, prefix: str, source_text: str = ""):
     obj = cls(**kwargs)
     _validate(obj, prefix)
     return obj
+
+
+# Keys of earlier scenario files, and where they live now.
+MOVED = {"geometry.winch_azimuths_deg": "tethers.winch_azimuth_deg",
+         "geometry.winch_radius": "tethers.winch_radius",
+         "geometry.winch_height": "tethers.winch_height"}
 
 
 @dataclass(frozen=True)
@@ -335,8 +357,10 @@ RANGES: dict[str, Range] = {
                       "precomputed in memory"),
     "geometry.focal_radius": Range(0, 5000, "R of Section 3.1 (500 m); the aerostat must stay in "
                                    "the troposphere of ISO 2533", lo_open=True),
-    "geometry.winch_radius": Range(0, 20000, "winch circle radius (1200 m)", lo_open=True),
-    "geometry.winch_height": Range(-1000, 1000, "winches near the ground, far below the CP"),
+    "tethers.winch_radius": Range(0, 20000, "winch circle radius (1200 m)", lo_open=True),
+    "tethers.winch_height": Range(-1000, 1000, "winches near the ground, far below the CP"),
+    "tethers.winch_azimuth_deg": Range(-360, 360, "an azimuth in degrees"),
+    "tethers.attachment": Range(-100, 100, "body-frame points on a payload platform [m]"),
     "pointing.zenith_deg": Range(0, 90, "zenith angle of the CP above the horizon", hi_open=True),
     "pointing.azimuth_deg": Range(-360, 360, "an azimuth in degrees"),
     "pointing.max_zenith_deg": Range(0, 90, "the CP must stay above the horizon", lo_open=True,
@@ -372,7 +396,7 @@ RANGES: dict[str, Range] = {
     **{f"aerostat.{k}": r for k, r in _BODY.items()},
     **{f"payload.{k}": r for k, r in _BODY.items()},
     "payload.inertia": Range(0, 1e8, "principal moments of inertia [kg m^2]", lo_open=True),
-    "payload.attachments": Range(-100, 100, "body-frame points on a payload platform [m]"),
+    "payload.leash_attachment": Range(-100, 100, "a body-frame point on a payload platform [m]"),
     "events.cut_tether": Range(0, 24, "a tether number, 0 for none"),
     "events.cut_time": Range(0, 86400, "within a run [s]"),
     "aerostat.buoyancy": Range(0, 1e7, "lift of the helium (Table 3.1: 40 870 N)", lo_open=True),
@@ -433,8 +457,8 @@ def _validate(obj, prefix):
             for i, x in enumerate(v):
                 if not r.admits(x):
                     raise ScenarioError(f"'{path}[{i}]' = {x:g} is outside {r.text()}: {r.reason}")
-    if isinstance(obj, Geometry):
-        _check_winch_layout(obj, prefix)
+    if isinstance(obj, Tethers):
+        _check_tethers(obj, prefix)
     elif isinstance(obj, Pointing):
         if obj.zenith_deg > obj.max_zenith_deg:
             raise ScenarioError(f"'{prefix}zenith_deg': zenith angle {obj.zenith_deg} deg is outside "
@@ -452,44 +476,43 @@ def _validate(obj, prefix):
         if len(obj.inertia) != 3:
             raise ScenarioError(f"'{prefix}inertia' needs the 3 principal moments, got "
                                 f"{len(obj.inertia)} numbers")
-        if len(obj.attachments) % 3:
-            raise ScenarioError(f"'{prefix}attachments' needs 3 numbers (x, y, z) per point, got "
-                                f"{len(obj.attachments)}")
-        if obj.body == "point" and any(obj.attachments):
-            raise ScenarioError(f"'{prefix}attachments': a point payload has every tether at its "
-                                f"centre (all zeros); set '{prefix}body: rigid' for offsets")
+        if len(obj.leash_attachment) != 3:
+            raise ScenarioError(f"'{prefix}leash_attachment' needs 3 numbers (x, y, z), got "
+                                f"{len(obj.leash_attachment)}")
     elif isinstance(obj, Scenario):
         _check_across(obj)
 
 
-def _check_winch_layout(g: Geometry, prefix: str) -> None:
-    """The winches must surround the reflector: no two at one azimuth, no gap of 180 deg or more
-    (otherwise the tethers cannot pull the CP back toward the open side, and the 3 x 3 balance
-    of Eq. 3.3 is singular)."""
-    path = prefix + "winch_azimuths_deg"
-    if not 3 <= len(g.winch_azimuths_deg) <= 24:
-        raise ScenarioError(f"'{path}' needs 3 to 24 winches, got {len(g.winch_azimuths_deg)}")
-    for a in g.winch_azimuths_deg:
-        if not -360 <= a <= 360:
-            raise ScenarioError(f"'{path}': azimuth {a} is outside [-360, 360] deg")
-    az = sorted(a % 360.0 for a in g.winch_azimuths_deg)
+def _check_tethers(g: Tethers, prefix: str) -> None:
+    """One value per tether in every list; the winches must surround the reflector: no two at
+    one azimuth, no gap of 180 deg or more (otherwise the tethers cannot pull the CP back toward
+    the open side, and the 3 x 3 balance of Eq. 3.3 is singular)."""
+    path = prefix + "winch_azimuth_deg"
+    n = len(g.winch_azimuth_deg)
+    if not 3 <= n <= 24:
+        raise ScenarioError(f"'{path}' needs 3 to 24 winches, got {n}")
+    for name, per in (("winch_radius", 1), ("winch_height", 1), ("attachment", 3)):
+        if len(getattr(g, name)) != per * n:
+            raise ScenarioError(
+                f"'{prefix}{name}' gives {len(getattr(g, name))} numbers; the scenario has {n} "
+                f"tethers ('{path}'), so it needs {per * n}" + (" (x, y, z per tether)" if per == 3 else ""))
+    az = sorted(a % 360.0 for a in g.winch_azimuth_deg)
     gaps = [b - a for a, b in zip(az, az[1:])] + [az[0] + 360.0 - az[-1]]
     if min(gaps) < 1.0:
         raise ScenarioError(f"'{path}': two winches stand at the same azimuth "
-                            f"({list(g.winch_azimuths_deg)}); they must be at least 1 deg apart")
+                            f"({list(g.winch_azimuth_deg)}); they must be at least 1 deg apart")
     if max(gaps) >= 180.0:
         raise ScenarioError(f"'{path}': the winches leave a gap of {max(gaps):g} deg "
-                            f"({list(g.winch_azimuths_deg)}); they must surround the reflector "
+                            f"({list(g.winch_azimuth_deg)}); they must surround the reflector "
                             "(every gap below 180 deg) to hold the CP")
 
 
 def _check_across(s: Scenario) -> None:
     """Checks between blocks that need no equilibrium (those that do are in Simulation)."""
-    n_points = len(s.payload.attachments) // 3
-    if n_points != s.n_tethers + 1:
-        raise ScenarioError(f"'payload.attachments' gives {n_points} points; the scenario has "
-                            f"{s.n_tethers} tethers and a leash, so it needs {s.n_tethers + 1} "
-                            f"({3 * (s.n_tethers + 1)} numbers)")
+    if s.payload.body == "point" and (any(s.tethers.attachment) or any(s.payload.leash_attachment)):
+        raise ScenarioError("'tethers.attachment', 'payload.leash_attachment': a point payload has "
+                            "every tether and the leash at its centre (all zeros); set "
+                            "'payload.body: rigid' for offsets")
     if s.events.cut_tether > s.n_tethers:
         raise ScenarioError(f"'events.cut_tether' = {s.events.cut_tether}: the scenario has "
                             f"tethers 1..{s.n_tethers} (0 for no cut)")
@@ -497,8 +520,8 @@ def _check_across(s: Scenario) -> None:
     if s.atmosphere.model == "isa" and top >= 11000.0:
         raise ScenarioError(f"the aerostat would fly at {top:.0f} m, above ISO 2533's troposphere "
                             "(11 000 m): lower 'geometry.focal_radius' or 'leash.length'")
-    if s.geometry.winch_radius <= 0.2 * s.geometry.focal_radius:
-        raise ScenarioError("'geometry.winch_radius' must exceed 0.2 x 'geometry.focal_radius': "
+    if min(s.tethers.winch_radius) <= 0.2 * s.geometry.focal_radius:
+        raise ScenarioError("'tethers.winch_radius' must exceed 0.2 x 'geometry.focal_radius': "
                             "near-vertical tethers cannot hold the CP sideways")
     if s.recording.rate * s.controller.period > 1.0 + 1e-9:
         raise ScenarioError(f"'recording.rate' ({s.recording.rate} Hz) exceeds the control rate "

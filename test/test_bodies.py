@@ -62,10 +62,11 @@ def offset_scenario(radius: float = 3.0):
     """Each tether on a rigid payload 3 m from its centre, horizontally toward its winch; the
     leash at the centre of the platform's top, 3 m up."""
     scn = scenario_mod.load("triple_sphere")
-    az = np.radians(scn.geometry.winch_azimuths_deg)
-    pts = [[radius * np.cos(a), radius * np.sin(a), 0.0] for a in az] + [[0.0, 0.0, radius]]
+    az = np.radians(scn.tethers.winch_azimuth_deg)
+    pts = [[radius * np.cos(a), radius * np.sin(a), 0.0] for a in az]
     return scn.with_overrides(**{"payload.body": "rigid",
-                                 "payload.attachments": [float(v) for p in pts for v in p]})
+                                 "tethers.attachment": [float(v) for p in pts for v in p],
+                                 "payload.leash_attachment": [0.0, 0.0, radius]})
 
 
 @pytest.mark.parametrize("zenith", [0.0, 60.0])
@@ -95,12 +96,23 @@ def test_offset_attachments_give_a_balanced_equilibrium_that_does_not_drift(zeni
     assert max(turn) <= 1e-6
 
 
-def test_a_point_payload_refuses_offsets_and_the_count_must_match():
+def test_a_point_payload_refuses_offsets_and_every_tether_list_has_one_value_per_tether():
     scn = scenario_mod.load("triple_sphere")
-    with pytest.raises(ScenarioError, match="a point payload has every tether at its centre"):
-        scn.with_overrides(**{"payload.attachments": [0.0] * 11 + [1.0]})
-    with pytest.raises(ScenarioError, match="needs 4 .12 numbers"):
-        scn.with_overrides(**{"payload.attachments": [0.0] * 9})
+    with pytest.raises(ScenarioError, match="a point payload has every tether and the leash at"):
+        scn.with_overrides(**{"payload.leash_attachment": [0.0, 0.0, 1.0]})
+    with pytest.raises(ScenarioError, match=r"'tethers.attachment' gives 6 numbers; the scenario "
+                                            r"has 3 tethers .* so it needs 9"):
+        scn.with_overrides(**{"tethers.attachment": [0.0] * 6})
+    with pytest.raises(ScenarioError, match=r"'tethers.winch_radius' gives 4 numbers"):
+        scn.with_overrides(**{"tethers.winch_radius": [1200.0] * 4})
+    four = scn.with_overrides(**{"tethers.winch_azimuth_deg": [0.0, 90.0, 180.0, 270.0],
+                                 "tethers.winch_radius": [1200.0] * 4,
+                                 "tethers.winch_height": [0.0, 0.0, 5.0, 0.0],
+                                 "tethers.attachment": [0.0] * 12})
+    from lar_sim.physics.model import build as build_model
+    m = build_model(four)
+    assert m.n_tethers == 4 and m.n_free == 4 * 9 + 1 + 1 + 1
+    np.testing.assert_allclose(m.winches[2], [-1200.0, 0.0, 5.0], atol=1e-9)
     with pytest.raises(ScenarioError, match="tethers 1..3"):
         scn.with_overrides(**{"events.cut_tether": 4})
 
@@ -144,10 +156,19 @@ def test_tether_cut_mid_run(turbulent, end):
                 late_top = np.maximum(late_top, meas.top_tensions)
             assert meas.lengths[1] == length_at_cut  # its winch stopped
             nodes = model.tether_nodes[1][1:-1]
-            assert np.min(model.extended(sim.X)[nodes, 2]) >= model.scenario.geometry.winch_height
+            assert np.min(model.extended(sim.X)[nodes, 2]) >= min(model.scenario.tethers.winch_height)
     after = sim.measure()
     assert not before.failed.any() and after.failed[1]
     assert min(late_top[[0, 2]]) > 5e3
     assert np.linalg.norm(after.cp_error) > 10.0 and np.linalg.norm(before.cp_error) < 1.0
     assert np.all(np.isfinite(sim.y))
     assert sim.data.events == [(20.0, f"tether 2 cut at its {end}")]
+
+
+def test_an_old_scenario_key_names_where_it_moved(tmp_path):
+    from rosproc import CONFIG
+    old = CONFIG.read_text().replace("      focal_radius: 500.0", "      focal_radius: 500.0\n      winch_radius: 1200.0", 1)
+    p = tmp_path / "old.yaml"
+    p.write_text(old)
+    with pytest.raises(ScenarioError, match="'geometry.winch_radius' is now 'tethers.winch_radius'"):
+        scenario_mod.load(p)

@@ -51,7 +51,7 @@ class WinchControllerNode(Node):
         self.law = check_parameter("law", own["law"] or self.scn.controller.law,
                                    choices=("pid", "scheduled"))
         self.mode = check_parameter("mode", own["mode"], choices=("timer", "reactive"))
-        self.winches = winch_positions(self.scn.geometry)
+        self.winches = winch_positions(self.scn.tethers)
         self.gains = GainSchedule.from_scenario(self.scn.controller)
         self.period = self.scn.controller.period
         self.ctrl = None

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from lar_sim.errors import WorkspaceError
-from lar_sim.scenario import Geometry
+from lar_sim.scenario import Tethers
 
 
 def rotation_zyx(psi: float, theta: float, phi: float) -> np.ndarray:
@@ -62,11 +62,11 @@ def quaternion_from_matrix(m: np.ndarray) -> np.ndarray:
     return np.array(q)
 
 
-def winch_positions(geom: Geometry) -> np.ndarray:
-    """(n, 3) winch positions on the ground circle."""
-    az = np.radians(np.asarray(geom.winch_azimuths_deg))
-    return np.column_stack([geom.winch_radius * np.cos(az), geom.winch_radius * np.sin(az),
-                            np.full(az.shape, geom.winch_height)])
+def winch_positions(tethers: Tethers) -> np.ndarray:
+    """(n, 3) winch positions, from each tether's azimuth, radius and height."""
+    az = np.radians(np.asarray(tethers.winch_azimuth_deg))
+    r = np.asarray(tethers.winch_radius, float)
+    return np.column_stack([r * np.cos(az), r * np.sin(az), np.asarray(tethers.winch_height, float)])
 
 
 def check_pointing(zenith_deg: float, azimuth_deg: float, max_zenith_deg: float) -> None:

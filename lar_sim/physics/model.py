@@ -162,7 +162,7 @@ def build(scn: Scenario) -> SystemModel:
     body_sel = np.zeros((2, n_ext))
     body_sel[0, payload] = body_sel[1, aerostat] = 1.0
     gather_ext = np.vstack([(inc_b - inc_a).T, 0.5 * (inc_a + inc_b).T, body_sel])
-    winch_xyz = winch_positions(scn.geometry)
+    winch_xyz = winch_positions(scn.tethers)
     scatter_load = np.hstack([mass_incidence, body_sel[:, :n_free].T])
     bodies: tuple[Sphere, Aerostat] = (scn.payload, scn.aerostat)
     rigid = ()
@@ -171,7 +171,7 @@ def build(scn: Scenario) -> SystemModel:
     return SystemModel(
         scenario=scn, n_tethers=nt, n_tether_segments=nts, n_leash_segments=nls,
         n_free=n_free, payload=payload, aerostat=aerostat,
-        winches=_frozen(winch_positions(scn.geometry)),
+        winches=_frozen(winch_positions(scn.tethers)),
         seg_a=_frozen(seg_a), seg_b=_frozen(seg_b), seg_cable=_frozen(seg_cable),
         EA=_frozen(EA), mu=_frozen(mu), diameter=_frozen(per_segment("diameter")),
         cd=_frozen(per_segment("normal_drag_coefficient")),
@@ -207,12 +207,12 @@ def build(scn: Scenario) -> SystemModel:
 def _rigid_payload(scn: Scenario, payload: int, tether_segments, leash_segments,
                    n_seg: int) -> RigidNode:
     """The payload as a 6-DOF platform (Section 4.3): tether i's top segment ends on attachment
-    i, the leash's first segment starts on the last one (scenario payload.attachments).
+    i, the leash's first segment starts on the last one (scenario tethers.attachment, payload.leash_attachment).
 
     The half-segment masses lumped at the attachments move with the centre (their rotary
     inertia, a few per cent of the platform's for offsets of metres, is neglected); their
     weight and drag act at the attachment."""
-    tops, leash_point = scn.payload.attachment_points(scn.n_tethers)
+    tops, leash_point = scn.attachment_points()
     points = np.array(list(tops) + [leash_point], float)
     k = len(points)
     A = np.zeros((2 * n_seg + 2, k))

@@ -188,7 +188,7 @@ class Simulation:
         self.data.set_setpoint(cp)
         ev = scn.events
         self.cut = None if ev.cut_tether == 0 else (ev.cut_tether - 1, ev.cut_time, ev.cut_end)
-        self.ground = scn.geometry.winch_height
+        self.ground = float(min(scn.tethers.winch_height))  # flat ground at the lowest winch
         dt = scn.integrator.time_step if time_step is None else time_step
         check_winch_range(scn.winch, self.data.winch.total)
         inp = dynamics.make_inputs(model, y, self.data.l0)
