@@ -95,3 +95,13 @@ def wait_for(pred, timeout: float, step: float = 0.1, spin=None) -> bool:
         if pred():
             return True
     return False
+
+
+def series(path, topic):
+    """A logged topic's messages by header stamp [ns]."""
+    from lar_sim.io import mcap_log
+    out = {}
+    for _, _, _, m in mcap_log.read_messages(path, topics=[topic]):
+        st = m.header.stamp
+        out[st.sec * 1_000_000_000 + st.nanosec] = m
+    return out

@@ -1,5 +1,5 @@
 """Unit tests of the ROS-free pieces the nodes and the headless run share: the slew path, the
-feed-forward from the equilibria, setpoint tracking, the winch plan and tether re-meshing."""
+feed-forward from the equilibria, the winch plan and tether re-meshing."""
 
 from __future__ import annotations
 
@@ -9,12 +9,11 @@ import numpy as np
 import pytest
 
 from lar_control.feedforward import FeedForward
-from lar_control.pid import SetpointTrack
 from lar_sim import scenario
 from lar_sim.physics import dynamics
 from lar_sim.physics.geometry import desired_cp
 from lar_sim.simulation.slew import SlewPath, trapezoid_duration
-from lar_sim.simulation.stepping import Simulation, Winches
+from lar_sim.simulation.stepping import Simulation, Winches, WinchState
 
 R = 500.0
 
@@ -62,40 +61,34 @@ def test_feed_forward_follows_the_equilibria_along_a_re_pointing():
     assert ff.base_length(b) == pytest.approx(1200.0) and ff.previous is None
 
 
-def test_setpoint_track_extrapolates_within_its_horizon():
-    tr = SetpointTrack(horizon=0.5)
-    tr.add(1.0, [0.0, 0.0, 500.0])
-    np.testing.assert_array_equal(tr.at(1.2), [0.0, 0.0, 500.0])  # one sample: held
-    tr.add(1.1, [1.0, 0.0, 500.0])
-    np.testing.assert_allclose(tr.at(1.15), [1.5, 0.0, 500.0])  # linear from the last two
-    np.testing.assert_array_equal(tr.at(1.7), [1.0, 0.0, 500.0])  # beyond the horizon: held
-    tr.add(1.05, [9.0, 9.0, 9.0])  # older than the newest: ignored
-    np.testing.assert_array_equal(tr.latest, [1.0, 0.0, 500.0])
-
-
 def test_winch_reels_within_rate_and_acceleration_and_stops_on_target():
     """A 20 m step command: the reel rate never exceeds 5 m/s nor changes faster than 50 m/s^2,
     the length arrives without overshoot; a silent controller makes the winch hold; bad
     commands are rejected with the reason."""
     cfg = scenario.load("triple_sphere").winch
-    w = Winches(cfg, np.array([1000.0, 1000.0, 1000.0]), 0.01)
-    assert w.command(0, 1020.0, 0.0) is None
+    w = Winches(cfg, 0.01)
+    s = WinchState.at(np.array([1000.0, 1000.0, 1000.0]))
+    assert w.command(s, 0, 1020.0, 0.0) is None
     rates, lengths = [], []
     for k in range(800):
         if k % 10 == 0:
-            w.command(0, 1020.0, k * 0.01)
-        rates.append(w.plan(k * 0.01, expect_commands=True)[0])
-        w.finish_period()
-        lengths.append(w.total[0])
+            w.command(s, 0, 1020.0, k * 0.01)
+        rates.append(w.plan(s, k * 0.01, expect_commands=True)[0])
+        w.finish_period(s)
+        lengths.append(s.total[0])
     rates = np.array(rates)
     assert rates.max() <= cfg.max_rate + 1e-12
     assert np.max(np.abs(np.diff(rates))) <= cfg.max_acceleration * 0.01 + 1e-9
     assert max(lengths) <= 1020.0 + 1e-9 and lengths[-1] == pytest.approx(1020.0, abs=1e-6)
     # winch 2 heard nothing: it holds at its length
-    assert w.holding[1] and w.total[1] == 1000.0
-    assert "non-finite" in w.command(2, float("nan"), 1.0)
-    assert "outside the winch's range" in w.command(2, 1e6, 1.0)
-    assert w.rejected == 2
+    assert s.holding[1] and s.total[1] == 1000.0
+    assert "non-finite" in w.command(s, 2, float("nan"), 1.0)
+    assert "outside the winch's range" in w.command(s, 2, 1e6, 1.0)
+    assert s.rejected == 2
+    # a failed winch stops and ignores commands (not counted as refused)
+    s.failed[0] = True
+    assert w.command(s, 0, 1010.0, 8.0) is None and s.rejected == 2
+    assert w.plan(s, 8.0, expect_commands=True)[0] == 0.0
 
 
 def test_remesh_keeps_the_shape_and_the_tether_length(model):
@@ -107,7 +100,7 @@ def test_remesh_keeps_the_shape_and_the_tether_length(model):
     eq = statics.equilibrium(model)
     sim = Simulation(model, eq)
     segs = model.tether_segments[0]
-    sim.l0[segs[0]] *= 1.8  # as if the winch had paid out 0.8 segments
+    sim.data.l0[segs[0]] *= 1.8  # as if the winch had paid out 0.8 segments
     L_before = float(sim.l0[segs].sum())
     X_before = dynamics.split(model, sim.y)[0].copy()
     sim.remesh()

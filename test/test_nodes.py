@@ -1,5 +1,6 @@
-"""The ROS 2 node graph over real processes (issue 3): lockstep equality, re-pointing, swapping
-controllers, replay, faults, real time. Each run has its own ROS_DOMAIN_ID on localhost."""
+"""The ROS 2 node graph over real processes (issue 3): lockstep equality, the pointing request,
+swapping controllers, replay, faults, real time (the re-pointing against the headless run:
+test_repointing). Each run has its own ROS_DOMAIN_ID on localhost."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from rosproc import TURBULENT, Procs, isolate_domain, scenario_file, wait_for
+from rosproc import TURBULENT, Procs, isolate_domain, scenario_file, series, wait_for
 
 isolate_domain()
 rclpy = pytest.importorskip("rclpy")
@@ -42,14 +43,6 @@ def spin_for(node, seconds):
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
-
-
-def series(path, topic):
-    out = {}
-    for _, _, _, m in mcap_log.read_messages(path, topics=[topic]):
-        st = m.header.stamp
-        out[st.sec * 1_000_000_000 + st.nanosec] = m
-    return out
 
 
 def bringup(procs, scenario, duration, out, *extra, clock="lockstep", log=None):
@@ -92,14 +85,6 @@ def _pose(probe, x, y, z):
     m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), float(y), float(z)
     m.pose.orientation.w = 1.0
     return m
-
-
-def _clock_watcher(probe):
-    from rosgraph_msgs.msg import Clock
-    state = {"t": -1.0}
-    sub = probe.create_subscription(Clock, "/clock", lambda m: state.__setitem__(
-        "t", m.clock.sec + m.clock.nanosec * 1e-9), 10)
-    return state, sub
 
 
 def test_statics_service_and_pointing_request(procs, probe, tmp_path):
@@ -317,36 +302,3 @@ def test_realtime_keeps_pace(procs, probe, tmp_path):
     probe.destroy_subscription(sub)
     probe.destroy_subscription(dsub)
     assert sim.poll() is None
-
-
-@pytest.mark.long
-def test_repointing_0_to_30_degrees(procs, probe, tmp_path):
-    """Lockstep bring-up, default winches and slew (0.2 deg/s): a pointing request moves the CP
-    from zenith 0 to 30 deg; the controllers follow the path and the CP settles at the new point
-    (the final position within 5 cm, the last 5 s within 1 cm of the setpoint). About 190 s
-    simulated: `make test-long`."""
-    from geometry_msgs.msg import PoseStamped
-
-    from lar_sim.physics.geometry import desired_cp
-    scn_path = scenario_file(tmp_path, **{"      start_delay: 20.0": "      start_delay: 1.0",
-                                          "      gain_ramp_time: 100.0": "      gain_ramp_time: 5.0"})
-    log = tmp_path / "repoint.mcap"
-    p = bringup(procs, scn_path, 190, log, log=tmp_path / "bringup.log")
-    clock, sub = _clock_watcher(probe)
-    spin = lambda s: rclpy.spin_once(probe, timeout_sec=s)  # noqa: E731
-    assert wait_for(lambda: clock["t"] > 3.0, 120, spin=spin)
-    target = desired_cp(500.0, 30.0, 0.0)
-    pub = probe.create_publisher(PoseStamped, "/lar/pointing_request", 10)
-    assert wait_for(lambda: pub.get_subscription_count() > 0, 10, spin=spin)
-    pub.publish(_pose(probe, *target))
-    spin_for(probe, 1.0)
-    assert p.wait(1500) == 0, (tmp_path / "bringup.log").read_text()[-3000:]
-    probe.destroy_subscription(sub)
-    poses = series(log, "/lar/payload/pose")
-    last = poses[max(poses)].pose.position
-    assert np.linalg.norm(np.array([last.x, last.y, last.z]) - target) < 0.05
-    err = series(log, "/lar/cp_error")
-    tail = [np.linalg.norm([m.vector.x, m.vector.y, m.vector.z]) for k, m in err.items() if k > 185e9]
-    assert tail and max(tail) < 0.01
-    during = [np.linalg.norm([m.vector.x, m.vector.y, m.vector.z]) for m in err.values()]
-    print(f"max CP error along the re-pointing path: {max(during):.4f} m")

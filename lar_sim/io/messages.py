@@ -11,6 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lar_sim.simulation.repointing import Repointing
+from lar_sim.simulation.slew import SlewPath
+
 FRAME = "world"
 
 CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
@@ -62,9 +65,11 @@ def vec(v) -> dict:
     return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
 
 
-def pose_stamped(t: float, p, frame: str = FRAME) -> dict:
+def pose_stamped(t: float, p, frame: str = FRAME, q=(1.0, 0.0, 0.0, 0.0)) -> dict:
+    """geometry_msgs/PoseStamped; ``q`` the attitude as a scalar-first quaternion (w, x, y, z)."""
     return {"header": header(t, frame),
-            "pose": {"position": vec(p), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}}
+            "pose": {"position": vec(p), "orientation": {"x": float(q[1]), "y": float(q[2]),
+                                                         "z": float(q[3]), "w": float(q[0])}}}
 
 
 def twist_stamped(t: float, v) -> dict:
@@ -141,11 +146,47 @@ def state_topics(n_tethers: int) -> list[Topic]:
 
 
 def control_topics(n_tethers: int) -> list[Topic]:
-    return ([Topic(*CP_SETPOINT, latched=True), Topic(*EQUILIBRIUM, latched=True)]
+    return ([Topic(*CP_SETPOINT, latched=True), Topic(*EQUILIBRIUM, latched=True),
+             Topic(*REPOINTING, latched=True)]
             + [Topic(*length_cmd_topic(i)) for i in range(n_tethers)])
 
 
 EQUILIBRIUM = ("/lar/statics/equilibrium", "sensor_msgs/msg/JointState")
+REPOINTING = ("/lar/pointing/path", "std_msgs/msg/Float64MultiArray")
+
+
+def repointing_message(rep) -> dict:
+    """std_msgs/Float64MultiArray holding a whole re-pointing (``simulation.repointing``), one
+    labelled dimension per field in data order (size = its number of values): t0 [s, sim time],
+    rate_deg_s, accel_deg_s2, start, end (the path's CPs, x y z), start_cp (the previous
+    equilibrium's CP), start_lengths, end_lengths (unstretched length of each tether)."""
+    p = rep.path
+    fields = [("t0", [p.t0]), ("rate_deg_s", [p.rate_deg_s]), ("accel_deg_s2", [p.accel_deg_s2]),
+              ("start", p.start), ("end", p.end), ("start_cp", rep.start_cp),
+              ("start_lengths", rep.start_lengths), ("end_lengths", rep.end_lengths)]
+    return {"layout": {"dim": [{"label": k, "size": len(v), "stride": len(v)} for k, v in fields],
+                       "data_offset": 0},
+            "data": [float(x) for _, v in fields for x in v]}
+
+
+def repointing_from_message(msg):
+    """The re-pointing a ``repointing_message`` holds (rclpy or decoded-log message); ValueError
+    when a field is missing or a value is not finite."""
+    data = np.asarray(msg.data, dtype=float)
+    fields, k = {}, int(msg.layout.data_offset)
+    for d in msg.layout.dim:
+        fields[d.label] = data[k:k + d.size]
+        k += d.size
+    need = ("t0", "rate_deg_s", "accel_deg_s2", "start", "end", "start_cp", "start_lengths",
+            "end_lengths")
+    missing = [f for f in need if f not in fields]
+    if missing or k > len(data) or not np.all(np.isfinite(data)):
+        raise ValueError(f"not a re-pointing: missing {missing}" if missing
+                         else "not a re-pointing: short or non-finite data")
+    path = SlewPath(fields["start"].copy(), fields["end"].copy(), float(fields["t0"][0]),
+                    float(fields["rate_deg_s"][0]), float(fields["accel_deg_s2"][0]))
+    return Repointing(path, fields["start_cp"].copy(), fields["start_lengths"].copy(),
+                      fields["end_lengths"].copy())
 
 
 def equilibrium_message(t: float, model, eq) -> dict:
@@ -171,15 +212,24 @@ def control_rate_messages(meas) -> list[tuple[str, str, dict]]:
                for i, (p, v) in enumerate(zip(meas.top_positions, meas.top_velocities))])
 
 
+FAILED_SUFFIX = "/failed"
+
+
+def winch_names(names: list[str], failed) -> list[str]:
+    """The JointState names of /lar/winches/state: a failed winch (its tether cut) is named
+    ``tether_i/failed`` from then on, so the state itself says which winches work."""
+    return [n + FAILED_SUFFIX if f else n for n, f in zip(names, failed)]
+
+
 def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:
     """(topic, type, message) at the recording rate (markers and diagnostics apart)."""
     t = meas.t
     out = [
-        (*PAYLOAD_POSE, pose_stamped(t, meas.payload_position)),
+        (*PAYLOAD_POSE, pose_stamped(t, meas.payload_position, q=meas.payload_attitude)),
         (*AEROSTAT_POSE, pose_stamped(t, meas.aerostat_position)),
         (*PAYLOAD_TWIST, twist_stamped(t, meas.payload_velocity)),
         (*AEROSTAT_TWIST, twist_stamped(t, meas.aerostat_velocity)),
-        (*WINCH_STATE, {"header": header(t), "name": names,
+        (*WINCH_STATE, {"header": header(t), "name": winch_names(names, meas.failed),
                         "position": [float(x) for x in meas.lengths],
                         "velocity": [float(x) for x in meas.reel_rates],
                         "effort": [float(x) for x in meas.winch_tensions]}),

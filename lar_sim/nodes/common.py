@@ -17,6 +17,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from lar_sim import scenario as scenario_mod
 from lar_sim.errors import LarSimError, UsageError
+from lar_sim.io import messages as msgs
 
 # Parameters that every rclpy node has, or that belong to a node rather than to the physics.
 _ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
@@ -40,6 +41,15 @@ def steady_clock():
     from rclpy.clock import Clock, ClockType
 
     return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def read_repointing(node: Node, msg):
+    """The re-pointing a /lar/pointing/path message announces, or None (logged) when it is not one."""
+    try:
+        return msgs.repointing_from_message(msg)
+    except ValueError as exc:
+        node.get_logger().warn(f"ignored {msgs.REPOINTING[0]} message: {exc}")
+        return None
 
 
 def message_class(type_name: str):

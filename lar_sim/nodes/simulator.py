@@ -24,7 +24,6 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
 import rclpy
 from rclpy.node import Node
 
@@ -40,14 +39,15 @@ from lar_sim.nodes.common import (
     STATE_QOS,
     check_parameter,
     message_class,
+    read_repointing,
     refuse,
     refuse_second_simulator,
     scenario_from_node,
     start_node,
     steady_clock,
 )
-from lar_sim.physics.geometry import focal_plane_basis, pointing_of
 from lar_sim.physics.model import build
+from lar_sim.simulation.repointing import Schedule, aim
 from lar_sim.simulation.stepping import Simulation
 
 OWN = {"clock": "realtime", "real_time_factor": 1.0, "stop_time": 0.0, "lockstep_timeout": 2.0,
@@ -84,10 +84,9 @@ class SimulatorNode(Node):
         self._cmd_subs = [self.create_subscription(
             message_class(msgs.FLOAT64), msgs.length_cmd_topic(i)[0],
             lambda m, i=i: self.on_command(i, m.data), LATEST_QOS) for i in range(n)]
-        self.create_subscription(message_class(msgs.CP_SETPOINT[1]), msgs.CP_SETPOINT[0],
-                                 self.on_setpoint, LATCHED_QOS)
-        from lar_control.pid import SetpointTrack
-        self.track = SetpointTrack(self.scn.controller.setpoint_horizon)
+        self.create_subscription(message_class(msgs.REPOINTING[1]), msgs.REPOINTING[0],
+                                 self.on_path, LATCHED_QOS)
+        self.schedule = None  # the re-pointings announced (the CP error is measured from them)
         self.emitter = StateEmitter(self.model, self.sim.period, self.publish)
         self.reasons: list[str] = []
         self.k = 0
@@ -113,21 +112,22 @@ class SimulatorNode(Node):
     def publish(self, topic, type_name, t, m):
         self._pubs[topic].publish(rosmsg.encode(type_name, m))
 
-    def on_setpoint(self, msg):
-        self.track.add_pose_stamped(msg)
+    def on_path(self, msg):
+        rep = read_repointing(self, msg)
+        if rep is None:
+            return
+        if self.schedule is None:
+            self.schedule = Schedule(rep)
+        else:
+            self.schedule.add(rep)
 
     def update_setpoint(self):
         """The desired CP at the coming measurement (as the controllers see it)."""
-        if self.track.last is None:
-            return
-        cp = self.track.at(msgs.stamp_to_time(msgs.stamp(self.sim.t)))
-        if not np.array_equal(cp, self.sim.cp_desired):
-            self.sim.cp_desired = cp
-            _, za, az = pointing_of(cp)
-            self.sim.basis = focal_plane_basis(za, az)
+        if self.schedule is not None:
+            aim(self.sim, self.schedule.setpoint(msgs.stamp_to_time(msgs.stamp(self.sim.t))))
 
     def on_command(self, i: int, value: float):
-        reason = self.sim.winches.command(i, float(value), self.sim.t)
+        reason = self.sim.command(i, float(value))
         if reason:
             self.reasons.append(reason)
             self.get_logger().warn(f"rejected: {reason}")
@@ -145,7 +145,7 @@ class SimulatorNode(Node):
         if self.k % self.emitter.diag_every == 0:
             wall = time.perf_counter() - (self.wall0 or time.perf_counter())
             rtf = meas.t / wall if wall > 0 else 0.0
-            status = status_list(meas, rtf, self.sim.winches.rejected, self.reasons,
+            status = status_list(meas, rtf, self.sim.data.winch.rejected, self.reasons,
                                  self.deadline_misses, self.slipped)
         self.emitter.emit(meas, self.k, final=self.finished(), status=status)
 

@@ -12,17 +12,23 @@
 - every solve publishes ``/lar/statics/equilibrium`` (JointState, transient-local): names
   tether_1..n with position = unstretched length and effort = winch tension, then cp_x, cp_y,
   cp_z with position = the CP the equilibrium was solved for.
-- topic ``/lar/pointing_request`` (PoseStamped): solve, publish the equilibrium, then move
-  ``/lar/cp_setpoint`` (transient-local) from the current setpoint to the new CP along a great
-  circle with a trapezoidal rate profile (``pointing.slew_rate_deg_s``,
-  ``pointing.slew_acceleration_deg_s2``, sim time). A request outside the workspace, off the
-  focal sphere, non-finite or in another frame than world is rejected with its reason on the
-  log and /diagnostics; the previous setpoint stays.
+- topic ``/lar/pointing_request`` (PoseStamped): solve, publish the equilibrium, then announce
+  the re-pointing once, whole, on ``/lar/pointing/path`` (std_msgs/Float64MultiArray,
+  transient-local, labelled fields: ``io.messages.repointing_message``): a great circle from
+  the present setpoint to the new CP with a trapezoidal rate profile
+  (``pointing.slew_rate_deg_s``, ``pointing.slew_acceleration_deg_s2``) from t0, and the two
+  equilibria of the feed-forward. t0 is the request's header stamp when that is still ahead
+  of the node's clock (a scheduled re-pointing: in lockstep every controller has it before
+  t0, so the run is the headless one), else the next tick. The controllers and the simulator
+  evaluate that path at each measurement's time (``simulation.repointing``); samples of it on
+  ``/lar/cp_setpoint`` (transient-local, ``pointing.setpoint_rate``) are for the log and
+  viewers only. A request outside the workspace, off the focal sphere, non-finite or in
+  another frame than world is rejected with its reason on the log and /diagnostics; the
+  previous path stays.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 
 import numpy as np
@@ -39,9 +45,9 @@ from lar_sim.nodes.common import (
     scenario_from_node,
     spin_main,
 )
-from lar_sim.physics.geometry import check_pointing, pointing_of
 from lar_sim.physics.model import build
-from lar_sim.simulation.slew import SlewPath
+from lar_sim.simulation import repointing
+from lar_sim.simulation.repointing import Repointing, Schedule
 
 OWN: dict = {}
 FRAMES = ("world", "")  # '' = world
@@ -75,6 +81,8 @@ class StaticsServerNode(Node):
                                             "/lar/statics/equilibrium", LATCHED_QOS)
         self.sp_pub = self.create_publisher(message_class(msgs.CP_SETPOINT[1]),
                                             msgs.CP_SETPOINT[0], LATCHED_QOS)
+        self.path_pub = self.create_publisher(message_class(msgs.REPOINTING[1]),
+                                              msgs.REPOINTING[0], LATCHED_QOS)
         self.diag_pub = self.create_publisher(message_class(msgs.DIAGNOSTICS[1]),
                                               msgs.DIAGNOSTICS[0], STATE_QOS)
         GetPlan = message_class("nav_msgs/srv/GetPlan")
@@ -82,11 +90,13 @@ class StaticsServerNode(Node):
         self.create_subscription(message_class(msgs.CP_SETPOINT[1]), "/lar/pointing_request",
                                  self.on_pointing, STATE_QOS)
         eq = statics.equilibrium(self.model)
-        self.setpoint = eq.desired_cp.copy()
+        first = Repointing.hold(eq.desired_cp, eq.tether_lengths(self.model))
+        self.schedule = Schedule(first)  # what has been announced
+        self.sampled = first  # the newest re-pointing whose samples are all published
         self.publish_equilibrium(eq)
-        self.publish_setpoint(self.setpoint)
-        self.path = None  # the SlewPath being followed
-        self.pending = None  # (start, end) of a path that starts at the next timer tick
+        self.publish_setpoint(eq.desired_cp)
+        self.publish_path(first)
+        self.pending = None  # (equilibrium, requested t0) announced at the next timer tick
         self.slew = (self.scn.pointing.slew_rate_deg_s, self.scn.pointing.slew_acceleration_deg_s2)
         self.create_timer(1.0 / self.scn.pointing.setpoint_rate, self.on_timer)
         self.get_logger().info(f"initial pointing solved: residual {eq.residual_force:.2e} N")
@@ -101,6 +111,9 @@ class StaticsServerNode(Node):
     def publish_setpoint(self, cp):
         self.sp_pub.publish(rosmsg.encode(msgs.CP_SETPOINT[1], msgs.pose_stamped(self.now_s(), cp)))
 
+    def publish_path(self, rep: Repointing):
+        self.path_pub.publish(rosmsg.encode(msgs.REPOINTING[1], msgs.repointing_message(rep)))
+
     def reject(self, reason: str):
         self.get_logger().error(f"pointing rejected: {reason}")
         self.diag_pub.publish(rosmsg.encode(msgs.DIAGNOSTICS[1], msgs.diagnostic_array(
@@ -108,23 +121,7 @@ class StaticsServerNode(Node):
 
     def solve(self, pos, tolerance: float = 0.0):
         """The refined equilibrium for a CP, or raise LarSimError with the reason."""
-        cp = np.array([pos.x, pos.y, pos.z], dtype=float)
-        if not np.all(np.isfinite(cp)):
-            raise LarSimError(f"non-finite CP {cp.tolist()}")
-        r, za, az = pointing_of(cp)
-        R = self.scn.geometry.focal_radius
-        if not 0.8 * R <= r <= 1.2 * R:
-            raise LarSimError(f"CP at {r:.1f} m from the reflector centre is off the focal sphere "
-                              f"(R = {R:g} m, accepted 0.8 R .. 1.2 R)")
-        check_pointing(za, az, self.scn.pointing.max_zenith_deg)
-        if not (math.isfinite(tolerance) and tolerance >= 0):
-            raise LarSimError(f"tolerance must be a finite force >= 0 N (0: the scenario's), "
-                              f"got {tolerance}")
-        model = self.model
-        if tolerance > 0:
-            model = build(self.scn.with_overrides(**{"statics.force_tolerance": float(tolerance)}))
-        eq = statics.refine(model, statics.fitzsimmons(model, cp))
-        return model, eq
+        return repointing.solve(self.model, [pos.x, pos.y, pos.z], tolerance)
 
     def on_compute(self, request, response):
         try:
@@ -150,8 +147,8 @@ class StaticsServerNode(Node):
             self.reject(str(exc))
             return
         p = msg.pose.position
-        goal = (self.pending[1] if self.pending is not None
-                else self.path.end if self.path is not None else self.setpoint)
+        goal = (self.pending[0].desired_cp if self.pending is not None
+                else self.schedule.items[-1].path.end)
         if np.all(np.isfinite([p.x, p.y, p.z])) and np.linalg.norm(np.array([p.x, p.y, p.z]) - goal) < 1e-3:
             return  # already going there (a repeated request)
         try:
@@ -160,23 +157,35 @@ class StaticsServerNode(Node):
             self.reject(str(exc))
             return
         self.publish_equilibrium(eq)
-        # The path starts at the first setpoint it publishes: after a solve the node's clock is
-        # stale (the /clock messages that came meanwhile are still queued).
-        self.pending = (self.setpoint.copy(), eq.desired_cp.copy())
-        path = SlewPath(*self.pending, 0.0, *self.slew)
-        self.get_logger().info(f"re-pointing by {path.angle_deg:.2f} deg over {path.duration:.1f} s")
+        # Announced at the next tick: after a solve the node's clock is stale (the /clock
+        # messages that came meanwhile are still queued).
+        self.pending = (eq, msgs.stamp_to_time({"sec": msg.header.stamp.sec,
+                                                "nanosec": msg.header.stamp.nanosec}))
+
+    def announce(self, t: float):
+        eq, requested = self.pending
+        self.pending = None
+        if 0 < requested < t:
+            self.get_logger().warn(f"re-pointing requested for t = {requested:.3f} s, solved "
+                                   f"at {t:.3f} s: it starts now")
+        rep = self.schedule.items[-1].then(max(t, requested), eq.desired_cp,
+                                           eq.tether_lengths(self.model), *self.slew)
+        self.schedule.add(rep)
+        self.publish_path(rep)
+        p = rep.path
+        self.get_logger().info(f"re-pointing by {p.angle_deg:.2f} deg over {p.duration:.1f} s "
+                               f"from t = {p.t0:.3f} s")
 
     def on_timer(self):
         t = self.now_s()  # read once: /clock may advance while this callback runs
         if self.pending is not None:
-            self.path = SlewPath(*self.pending, t, *self.slew)
-            self.pending = None
-        if self.path is None:
+            self.announce(t)
+        rep = self.schedule.at(t)
+        if rep is self.sampled or t < rep.path.t0:
             return
-        self.setpoint = self.path.at(t)
-        self.publish_setpoint(self.setpoint)
-        if self.path.fraction(t) >= 1.0:
-            self.path = None
+        self.publish_setpoint(rep.path.at(t))
+        if rep.path.fraction(t) >= 1.0:
+            self.sampled = rep
 
 
 def main(argv=None):

@@ -79,6 +79,8 @@ class SlewPath:
         return trapezoid_angle(t - self.t0, ang, self.rate_deg_s, self.accel_deg_s2) / ang
 
     def at(self, t: float) -> np.ndarray:
-        """The setpoint at time t (the end once the path is done)."""
+        """The setpoint at time t: exactly the start until t0, exactly the end once done."""
         s = self.fraction(t)
-        return self.end.copy() if s >= 1.0 else slerp(self.start, self.end, s)
+        if s >= 1.0:
+            return self.end.copy()
+        return self.start.copy() if s <= 0.0 else slerp(self.start, self.end, s)

@@ -14,15 +14,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lar_control import GainSchedule, make_controller
 from lar_sim import statics
 from lar_sim.errors import ScenarioError
 from lar_sim.io import messages as msgs
 from lar_sim.io.driver import StateEmitter, status_list
 from lar_sim.io.mcap_log import LogWriter, run_metadata
 from lar_sim.physics.geometry import check_pointing
-from lar_sim.physics.model import SystemModel, build
+from lar_sim.physics.model import build
 from lar_sim.scenario import Scenario
+from lar_sim.simulation.repointing import Repointing, Schedule, TetherControl, aim, plan
 from lar_sim.simulation.stepping import Measurement, Simulation
 
 
@@ -81,19 +81,13 @@ class RunStats:
         self.power_max = max(self.power_max, float(np.max(m.winch_power)))
 
 
-def make_controllers(model: SystemModel, sim: Simulation):
-    scn = model.scenario
-    gains = GainSchedule.from_scenario(scn.controller)
-    lengths = model.tether_lengths(sim.l0)
-    limits = (scn.winch.min_length, scn.winch.max_length)
-    return [make_controller(scn.controller.law, model.winches, i, lengths[i], gains,
-                            scn.controller.period, sim.cp_desired, limits)
-            for i in range(model.n_tethers)]
-
-
 def simulate(scn: Scenario, duration: float, control: bool = True, out=None, seed: int | None = None,
-             progress: bool = True, start=None, wind=None) -> dict:
-    """Run the dynamics from the statics answer; returns the summary (the --json contract)."""
+             progress: bool = True, start=None, wind=None, repointings=()) -> dict:
+    """Run the dynamics from the statics answer; returns the summary (the --json contract).
+
+    ``repointings``: (t0, target CP) pairs, each planned as the statics server plans a pointing
+    request stamped t0 and followed as the node graph follows it (``simulation.repointing``):
+    the same path, feed-forward and controllers, evaluated at the same measurement times."""
     if not (math.isfinite(duration) and duration > 0):
         raise ScenarioError(f"duration must be a positive number of seconds, got {duration}")
     seed = scn.seed if seed is None else seed
@@ -107,7 +101,16 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
         from lar_sim.physics.turbulence import wind_for
         wind = wind_for(model, eq.positions, duration, seed)
     sim = Simulation(model, eq, wind=wind)
-    controllers = make_controllers(model, sim) if control else []
+    announced = [Repointing.hold(eq.desired_cp, eq.tether_lengths(model))]
+    for t0, target in sorted(repointings, key=lambda r: r[0]):
+        announced.append(plan(model, announced[-1], target, float(t0)))
+    schedule = Schedule(announced[0])
+    controllers = [TetherControl(scn, model.winches, i, announced[0])
+                   for i in range(model.n_tethers)] if control else []
+    for rep in announced[1:]:
+        schedule.add(rep)
+        for c in controllers:
+            c.follow(rep)
     period = sim.period
     n_periods = int(round(duration / period))
     stats = RunStats()
@@ -119,6 +122,8 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
                                                 time_step=sim.dt))
         writer.write(msgs.CP_SETPOINT[0], 0, msgs.pose_stamped(0.0, sim.cp_desired))
         writer.write(msgs.EQUILIBRIUM[0], 0, msgs.equilibrium_message(0.0, model, eq))
+        for rep in announced:
+            writer.write(msgs.REPOINTING[0], 0, msgs.repointing_message(rep))
 
     def emit(topic, _type, t, m):
         if writer is not None:
@@ -130,20 +135,25 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
     wall = time.perf_counter()
     try:
         for k in range(n_periods + 1):
+            t_ctrl = msgs.stamp_to_time(msgs.stamp(sim.t))  # the measurement's time as a node reads it
+            rep = schedule.at(t_ctrl)
+            aim(sim, rep.path.at(t_ctrl))
+            if (writer is not None and rep is not announced[0]
+                    and rep.path.t0 <= t_ctrl <= rep.path.t0 + rep.path.duration):
+                writer.write(msgs.CP_SETPOINT[0], msgs.to_ns(sim.t),
+                             msgs.pose_stamped(sim.t, sim.cp_desired))
             meas = sim.measure()
             stats.add(meas)
             status = None
             if writer is not None and k % emitter.diag_every == 0:
                 rtf = meas.t / max(time.perf_counter() - wall, 1e-9)
-                status = status_list(meas, rtf, sim.winches.rejected, reasons)
+                status = status_list(meas, rtf, sim.data.winch.rejected, reasons)
             emitter.emit(meas, k, final=(k == n_periods), status=status)
             if controllers:  # they answer the final measurement too, as the nodes do
-                t_ctrl = msgs.stamp_to_time(msgs.stamp(meas.t))  # as a node reads it
                 for i, c in enumerate(controllers):
-                    cmd = c.update(t_ctrl, meas.top_positions[i], sim.cp_desired,
-                                   meas.top_velocities[i])
+                    cmd = c.command(t_ctrl, meas.top_positions[i], meas.top_velocities[i])
                     emit(msgs.length_cmd_topic(i)[0], None, meas.t, msgs.float64(cmd))
-                    reason = sim.winches.command(i, cmd, meas.t)
+                    reason = sim.command(i, cmd)
                     if reason:
                         reasons.append(reason)
             if k == n_periods:
@@ -169,7 +179,7 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
         "seed": seed,
         "statics_method": eq.method,
         "statics_seconds": t_stat,
-        "rejected_commands": sim.winches.rejected,
+        "rejected_commands": sim.data.winch.rejected,
         "messages": writer.count if writer is not None else 0,
         "out": str(out) if out is not None else None,
     }

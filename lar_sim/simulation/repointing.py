@@ -1,0 +1,169 @@
+"""Re-pointing as one computation, ROS-free: the statics server plans it, every winch controller
+and the simulator evaluate it at their measurement's time, and the headless run does the same.
+
+A re-pointing is announced once, as a whole: its ``SlewPath`` (start, end, t0, rate,
+acceleration) and the two equilibria the feed-forward blends between (the previous one's CP and
+tether lengths, and the lengths solved for the new CP, the path's end). The desired CP of Eq. 4.5
+at a measurement taken at t is then ``path.at(t)``, and the base length l_u10 of Eq. 4.6 is the
+feed-forward of that CP (``lar_control.feedforward``): nothing depends on when a message
+arrived, provided the announcement reaches a controller before t0 (a request stamped in the
+future schedules that; ``TetherControl.follow`` says when it came too late).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lar_control.feedforward import FeedForward
+from lar_control.pid import GainSchedule, make_controller
+from lar_sim import statics
+from lar_sim.errors import LarSimError
+from lar_sim.physics.geometry import check_pointing, pointing_of
+from lar_sim.physics.model import SystemModel, build
+from lar_sim.simulation.slew import SlewPath
+
+
+def solve(model: SystemModel, cp, tolerance: float = 0.0):
+    """The refined equilibrium (``statics.refine`` of Fitzsimmons) holding the CP at ``cp``, as
+    (model, equilibrium); LarSimError with the reason for a CP off the focal sphere (0.8 R ..
+    1.2 R), outside the workspace, non-finite, or a bad force tolerance [N] (0: the scenario's)."""
+    scn = model.scenario
+    cp = np.asarray(cp, dtype=float)
+    if cp.shape != (3,) or not np.all(np.isfinite(cp)):
+        raise LarSimError(f"non-finite CP {cp.tolist()}")
+    r, za, az = pointing_of(cp)
+    R = scn.geometry.focal_radius
+    if not 0.8 * R <= r <= 1.2 * R:
+        raise LarSimError(f"CP at {r:.1f} m from the reflector centre is off the focal sphere "
+                          f"(R = {R:g} m, accepted 0.8 R .. 1.2 R)")
+    check_pointing(za, az, scn.pointing.max_zenith_deg)
+    if not (math.isfinite(tolerance) and tolerance >= 0):
+        raise LarSimError(f"tolerance must be a finite force >= 0 N (0: the scenario's), "
+                          f"got {tolerance}")
+    if tolerance > 0:
+        model = build(scn.with_overrides(**{"statics.force_tolerance": float(tolerance)}))
+    return model, statics.refine(model, statics.fitzsimmons(model, cp))
+
+
+@dataclass(frozen=True)
+class Repointing:
+    """One announced re-pointing: the path, and the feed-forward's two equilibria (the previous
+    one at ``start_cp``, the new one at ``path.end``; unstretched length of each tether)."""
+
+    path: SlewPath
+    start_cp: np.ndarray
+    start_lengths: np.ndarray
+    end_lengths: np.ndarray
+
+    @classmethod
+    def hold(cls, cp, lengths) -> "Repointing":
+        """A fixed pointing: a path of no length at t0 = 0 on the equilibrium (cp, lengths)."""
+        cp = np.asarray(cp, dtype=float)
+        lengths = np.asarray(lengths, dtype=float)
+        return cls(SlewPath(cp, cp, 0.0, 1.0, 1.0), cp, lengths, lengths)
+
+    def then(self, t0: float, end, end_lengths, rate_deg_s: float,
+             accel_deg_s2: float) -> "Repointing":
+        """The re-pointing that starts at t0 from where this one's setpoint is then, toward the
+        new equilibrium (end, end_lengths); the feed-forward blends from this one's newest
+        equilibrium, as the controllers had it."""
+        path = SlewPath(self.path.at(t0), np.asarray(end, dtype=float), float(t0),
+                        rate_deg_s, accel_deg_s2)
+        return Repointing(path, self.path.end.copy(), self.end_lengths.copy(),
+                          np.asarray(end_lengths, dtype=float))
+
+    def feed_forward(self, winch_position, i: int) -> FeedForward:
+        """Tether i's feed-forward of l_u10 (Eq. 4.6) along this re-pointing."""
+        ff = FeedForward(winch_position)
+        ff.add(self.start_cp, self.start_lengths[i])
+        ff.add(self.path.end, self.end_lengths[i])
+        return ff
+
+    def same(self, other: "Repointing") -> bool:
+        p, q = self.path, other.path
+        return (p.t0 == q.t0 and p.rate_deg_s == q.rate_deg_s and p.accel_deg_s2 == q.accel_deg_s2
+                and all(np.array_equal(a, b) for a, b in (
+                    (p.start, q.start), (p.end, q.end), (self.start_cp, other.start_cp),
+                    (self.start_lengths, other.start_lengths),
+                    (self.end_lengths, other.end_lengths))))
+
+
+class Schedule:
+    """The re-pointings heard, by start time: the one in force at t is the newest with
+    t0 <= t, so one announced ahead of its start changes nothing before it."""
+
+    def __init__(self, first: Repointing):
+        self.items = [first]
+
+    def add(self, rep: Repointing) -> None:
+        """A new announcement replaces any that would start at or after it."""
+        self.items = [r for r in self.items if r.path.t0 < rep.path.t0] + [rep]
+
+    def at(self, t: float) -> Repointing:
+        while len(self.items) > 1 and self.items[1].path.t0 <= t:
+            self.items.pop(0)
+        return self.items[0]
+
+    def setpoint(self, t: float) -> np.ndarray:
+        """The desired CP p_d of Eq. 4.5 at time t."""
+        return self.at(t).path.at(t)
+
+
+def plan(model: SystemModel, current: Repointing, target, t0: float) -> Repointing:
+    """The statics server's answer to a pointing request: solve the equilibrium at ``target``
+    and slew to it from t0 with the scenario's rate and acceleration."""
+    _, eq = solve(model, target)
+    p = model.scenario.pointing
+    return current.then(t0, eq.desired_cp, eq.tether_lengths(model), p.slew_rate_deg_s,
+                        p.slew_acceleration_deg_s2)
+
+
+class TetherControl:
+    """One winch controller as the graph and the headless run both compute it: Eq. 4.6 (the
+    scenario's law) on the desired CP of the re-pointing in force at the measurement's time,
+    its base length l_u10 from that re-pointing's feed-forward."""
+
+    def __init__(self, scn, winch_positions, index: int, first: Repointing, law: str | None = None):
+        self.index = index
+        self.winch = np.asarray(winch_positions[index], dtype=float)
+        self.schedule = Schedule(first)
+        self._feed: tuple[Repointing, FeedForward] | None = None  # the one in force
+        w = scn.winch
+        self.pid = make_controller(law or scn.controller.law, winch_positions, index,
+                                   first.end_lengths[index], GainSchedule.from_scenario(scn.controller),
+                                   scn.controller.period, first.path.end, (w.min_length, w.max_length))
+        self.answered = -math.inf  # time of the newest measurement answered
+
+    def follow(self, rep: Repointing) -> str | None:
+        """Take an announcement; a warning when it starts before a measurement already answered
+        (those periods followed the previous path: the run is not the headless one)."""
+        self.schedule.add(rep)
+        if rep.path.t0 < self.answered:
+            return (f"re-pointing starting at t = {rep.path.t0:.3f} s heard after the measurement "
+                    f"at {self.answered:.3f} s was answered: the periods between followed the "
+                    f"previous path")
+        return None
+
+    def setpoint(self, t: float) -> np.ndarray:
+        return self.schedule.setpoint(t)
+
+    def command(self, t: float, top, velocity) -> float:
+        """The total-length command for the measurement at t (tether top position, velocity)."""
+        rep = self.schedule.at(t)
+        sp = rep.path.at(t)
+        if self._feed is None or self._feed[0] is not rep:
+            self._feed = (rep, rep.feed_forward(self.winch, self.index))
+        self.pid.initial_length = self._feed[1].base_length(sp)
+        self.answered = max(self.answered, t)
+        return self.pid.update(t, top, sp, velocity)
+
+
+def aim(sim, cp) -> None:
+    """Measure a ``Simulation``'s CP error (Section 3.4's focal-plane frame) from the desired CP
+    (its setter derives the focal-plane basis; skipped when the CP has not moved)."""
+    cp = np.asarray(cp, dtype=float)
+    if not np.array_equal(cp, sim.cp_desired):
+        sim.cp_desired = cp
