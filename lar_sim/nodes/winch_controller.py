@@ -52,7 +52,7 @@ class WinchControllerNode(Node):
         self.law = check_parameter("law", own["law"] or self.scn.controller.law,
                                    choices=("pid", "scheduled"))
         self.mode = check_parameter("mode", own["mode"], choices=("timer", "reactive"))
-        self.winches = winch_positions(self.scn.geometry)
+        self.winches = winch_positions(self.scn.tethers)
         self.period = self.scn.controller.period
         self.control = None  # TetherControl, once a re-pointing has been heard
         self.last = None  # (stamp ns, time, top position, top velocity)
