@@ -72,7 +72,7 @@ def test_a_controller_says_when_a_path_came_too_late():
     scn = scenario_mod.load("triple_sphere")
     from lar_sim.physics.geometry import winch_positions
     first, rep = _hold_and_path(t0=2.0)
-    c = TetherControl(scn, winch_positions(scn.geometry), 0, first)
+    c = TetherControl(scn, winch_positions(scn.tethers), 0, first)
     c.command(1.0, first.path.end, np.zeros(3))
     assert c.follow(rep) is None
     c.command(3.0, first.path.end, np.zeros(3))
