@@ -20,6 +20,7 @@ from lar_sim.physics.environment import WindField
 from lar_sim.physics.geometry import cp_error, focal_plane_basis, pointing_of
 from lar_sim.physics.model import SystemModel
 from lar_sim.scenario import Winch as WinchConfig
+from lar_sim.simulation import kernel as period_kernel
 from lar_sim.simulation.integrators import rk4_step, stable_step, step_for_period
 from lar_sim.statics import Equilibrium
 
@@ -173,7 +174,10 @@ class Simulation:
 
     def __init__(self, model: SystemModel, start: Equilibrium, wind: WindField | None = None,
                  time_step: float | None = None, period: float | None = None,
-                 cp_desired: np.ndarray | None = None, winch: WinchConfig | None = None):
+                 cp_desired: np.ndarray | None = None, winch: WinchConfig | None = None,
+                 kernel: str | None = None):
+        """``kernel``: "numba" (the compiled period of lar_sim.simulation.kernel) or "numpy"
+        (the reference right-hand side); None: $LAR_SIM_KERNEL, else numba when it imports."""
         scn = model.scenario
         self.model = model
         self.wind = wind or WindField(model.mean_wind)
@@ -207,6 +211,9 @@ class Simulation:
                     f"{self.limiting_eigenvalue.real:.4g} 1/s): the run would diverge; use at most "
                     f"{scn.integrator.stability_safety * self.h_max:.3g} s, or 0 to choose it")
         self.dt = dt
+        self._kernel = period_kernel.select(model, self.wind, kernel)
+        if self._kernel is not None:  # compile (or load) now, not in the first period
+            self._kernel.compile(self.data, self.winches, self.dt, self.ground)
 
     # -- state access (read-only views of self.data) -----------------------------------------
     @property
@@ -338,18 +345,15 @@ class Simulation:
         if changed:
             d.y = dynamics.pack(P[:m.n_free], U[:m.n_free], dynamics.attitudes(m, d.y))
 
-    def advance(self, expect_commands: bool = False, commands: dict | None = None) -> dict:
-        """Integrate one control period: take ``commands`` ({tether index: total length}), apply
-        due events, plan the winch rates, run the RK4 steps. Returns the refused commands'
-        reasons by tether index."""
+    @property
+    def kernel(self) -> str:
+        """Which right-hand side integrates: "numba" (compiled) or "numpy" (the reference)."""
+        return "numpy" if self._kernel is None else "numba"
+
+    def _period_numpy(self, expect_commands: bool):
+        """The reference period: the winch plan, then the RK4 steps with the numpy right-hand
+        side; (y, l0) at the period's end."""
         m, d = self.model, self.data
-        refused = {}
-        for i, value in (commands or {}).items():
-            reason = self.command(i, value)
-            if reason is not None:
-                refused[i] = reason
-        self.apply_events()
-        self.remesh()
         v = self.winches.plan(d.winch, d.t, expect_commands)
         rate = np.zeros(m.n_segments)
         rate[self.lower] = v
@@ -367,12 +371,36 @@ class Simulation:
                 y = dynamics.normalize(m, y)
             if grounded:
                 y = self._ground(y)
+        return y, l0_start + rate * self.period
+
+    def advance(self, expect_commands: bool = False, commands: dict | None = None) -> dict:
+        """Integrate one control period: take ``commands`` ({tether index: total length}), apply
+        due events, plan the winch rates, run the RK4 steps (compiled, or the numpy reference:
+        the same arithmetic, see lar_sim.simulation.kernel). Returns the refused commands'
+        reasons by tether index."""
+        d, kern = self.data, self._kernel
+        refused = {}
+        for i, value in (commands or {}).items():
+            reason = self.command(i, value)
+            if reason is not None:
+                refused[i] = reason
+        self.apply_events()
+        integ = self.model.scenario.integrator
+        if kern is None or kern.needs_remesh(d.l0, d.winch.failed, integ.remesh_min_ratio,
+                                             integ.remesh_max_ratio):
+            self.remesh()
+        t0 = d.t
+        if kern is None:
+            y, l0 = self._period_numpy(expect_commands)
+        else:
+            y, l0 = kern.advance(d, self.winches, expect_commands, self.dt,
+                                 self.steps_per_period, self.ground)
         d.rhs_evaluations += 4 * self.steps_per_period
         if not np.all(np.isfinite(y)):
             raise SimulationError(f"the dynamics diverged near t = {t0:.3f} s (non-finite state)")
         d.y = y
         self.winches.finish_period(d.winch)
-        d.l0 = l0_start + rate * self.period
+        d.l0 = l0
         d.k += 1
         d.t = d.k * self.period
         return refused

@@ -1,5 +1,12 @@
 """``lar-sim bench``: real-time factor of the open-loop dynamics, beside MoorDyn on the same lines.
 
+Three integrators of the same open-loop period, in rounds, one after the other in each round:
+the numpy reference right-hand side, the compiled period kernel (numba, issue 10) and MoorDyn.
+Each round gives each its real-time factor; the ratios are taken within a round (the machine
+is shared: a round's three runs see about the same load), and reported as the worst round and
+the median. The kernel's JIT compile is timed cold (an empty cache directory) and warm (loaded
+from that cache), each in a fresh interpreter.
+
 MoorDyn (PyPI ``moordyn``, C++) is given the same three 10-segment tethers and the 2-segment
 leash as lumped-mass lines between fixed winch points, a free payload point and a free
 aerostat point, in a "fluid" of air density, with its RK4 and a 0.5 ms step. Its internal
@@ -101,26 +108,123 @@ def _bench_moordyn(model, eq, duration: float) -> dict:
     return {"available": True, "real_time_factor": duration / wall, "time_step": 0.0005}
 
 
-def bench(scenario_name: str = "triple_sphere", duration: float = 20.0, moordyn: bool = True) -> dict:
-    scn = scenario_mod.load(scenario_name)
-    model = build(scn)
-    eq = statics.equilibrium(model)
-    sim = Simulation(model, eq)
+def _rtf(sim, duration: float) -> tuple[float, float]:
+    """(real-time factor, wall seconds) of ``duration`` simulated seconds of open-loop periods."""
     n = int(round(duration / sim.period))
     t0 = time.perf_counter()
     for _ in range(n):
         sim.advance()
     wall = time.perf_counter() - t0
-    ours = {"real_time_factor": duration / wall, "time_step": sim.dt,
-            "rhs_evaluations_per_second": sim.rhs_evaluations / wall,
-            "microseconds_per_rhs": 1e6 * wall / sim.rhs_evaluations}
-    md = _bench_moordyn(model, eq, duration) if moordyn else {"available": False, "reason": "skipped"}
-    text = [f"open-loop dynamics of {scn.name}, {duration:g} s simulated, no turbulence",
-            f"  lar_sim  (numpy, RK4, step {1e3 * sim.dt:.3f} ms): real-time factor "
-            f"{ours['real_time_factor']:.2f}  ({ours['microseconds_per_rhs']:.1f} us per right-hand side)"]
-    if md["available"]:
-        text.append(f"  MoorDyn  (C++, RK4, step 0.500 ms):  real-time factor {md['real_time_factor']:.2f}")
-        text.append(f"  ratio lar_sim / MoorDyn: {ours['real_time_factor'] / md['real_time_factor']:.3f}")
+    return duration / wall, wall
+
+
+_COMPILE = """
+import json, time
+t0 = time.perf_counter()
+from lar_sim.simulation import kernel
+t_import = time.perf_counter() - t0
+from lar_sim import scenario, statics
+from lar_sim.physics.model import build
+from lar_sim.simulation.stepping import Simulation
+model = build(scenario.load({name!r}))
+eq = statics.equilibrium(model)
+sim = Simulation(model, eq, kernel="numpy")
+k = kernel.PeriodKernel(model, sim.wind)
+seconds = k.compile(sim.data, sim.winches, sim.dt, sim.ground)
+print(json.dumps({{"compile": seconds, "import": t_import, "cache_dir": kernel.numba.config.CACHE_DIR}}))
+"""
+
+
+def jit_times(scenario_name: str = "triple_sphere") -> dict:
+    """Cold and warm compile of the period kernel, each in a fresh interpreter sharing one new
+    cache directory: cold compiles and writes the cache, warm loads it (what every run after
+    ``lar-sim warm`` pays). Seconds; ``import`` is numba's own import."""
+    import json
+    import subprocess
+    import sys
+
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, NUMBA_CACHE_DIR=d)
+        for which in ("cold", "warm"):
+            r = subprocess.run([sys.executable, "-c", _COMPILE.format(name=scenario_name)],
+                               env=env, capture_output=True, text=True, check=True)
+            out[which] = json.loads(r.stdout.strip().splitlines()[-1])
+    return out
+
+
+def bench(scenario_name: str = "triple_sphere", duration: float = 20.0, moordyn: bool = True,
+          rounds: int = 3, jit: bool = True) -> dict:
+    """Real-time factors of numpy, the compiled kernel and MoorDyn over ``rounds`` rounds (min,
+    median, per-round ratios), and the kernel's cold and warm JIT compile times."""
+    from lar_sim.simulation import kernel
+
+    scn = scenario_mod.load(scenario_name)
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    sim_np = Simulation(model, eq, kernel="numpy")
+    sim_k = Simulation(model, eq, kernel="numba") if kernel.AVAILABLE else None
+    rows = []
+    for _ in range(max(1, rounds)):
+        row = {"numpy": _rtf(sim_np, duration)[0]}
+        if sim_k is not None:
+            row["kernel"] = _rtf(sim_k, duration)[0]
+        md = _bench_moordyn(model, eq, duration) if moordyn else {"available": False,
+                                                                   "reason": "skipped"}
+        if md["available"]:
+            row["moordyn"] = md["real_time_factor"]
+        rows.append(row)
+
+    def stats(values):
+        return {"min": float(np.min(values)), "median": float(np.median(values)),
+                "rounds": [float(v) for v in values]}
+
+    res = {"duration": duration, "time_step": sim_np.dt, "rounds": len(rows),
+           "numpy": stats([r["numpy"] for r in rows])}
+    res["numpy"]["microseconds_per_rhs"] = 1e6 * duration / res["numpy"]["median"] / (
+        4 * sim_np.steps_per_period * round(duration / sim_np.period))
+    res["lar_sim"] = {"real_time_factor": res["numpy"]["median"], "time_step": sim_np.dt}
+    if sim_k is not None:
+        res["kernel"] = stats([r["kernel"] for r in rows])
+        res["kernel_over_numpy"] = stats([r["kernel"] / r["numpy"] for r in rows])
     else:
-        text.append(f"  MoorDyn: {md['reason']}")
-    return {"lar_sim": ours, "moordyn": md, "duration": duration, "text": "\n".join(text)}
+        res["kernel"] = {"available": False, "reason": kernel.UNAVAILABLE_REASON}
+    if "moordyn" in rows[0]:
+        res["moordyn"] = dict(stats([r["moordyn"] for r in rows]), available=True,
+                              real_time_factor=float(np.median([r["moordyn"] for r in rows])),
+                              time_step=0.0005)
+        res["numpy_over_moordyn"] = stats([r["numpy"] / r["moordyn"] for r in rows])
+        if sim_k is not None:
+            res["kernel_over_moordyn"] = stats([r["kernel"] / r["moordyn"] for r in rows])
+    else:
+        res["moordyn"] = md
+    if jit and sim_k is not None:
+        res["jit"] = jit_times(scenario_name)
+
+    f = lambda s: f"min {s['min']:7.2f}  median {s['median']:7.2f}"  # noqa: E731
+    text = [f"open-loop dynamics of {scn.name}, {duration:g} s simulated, no turbulence, "
+            f"{len(rows)} rounds (real-time factor: simulated / wall seconds)",
+            f"  numpy    (reference, RK4, step {1e3 * sim_np.dt:.3f} ms): {f(res['numpy'])}  "
+            f"({res['numpy']['microseconds_per_rhs']:.1f} us per right-hand side)"]
+    if sim_k is not None:
+        text.append(f"  kernel   (numba, RK4, step {1e3 * sim_np.dt:.3f} ms):     {f(res['kernel'])}")
+    else:
+        text.append(f"  kernel: {res['kernel']['reason']}")
+    if res["moordyn"].get("available"):
+        text.append(f"  MoorDyn  (C++, RK4, step 0.500 ms):        {f(res['moordyn'])}")
+    else:
+        text.append(f"  MoorDyn: {res['moordyn']['reason']}")
+    text.append("  ratios within each round (worst round, median):")
+    for key, label in (("kernel_over_moordyn", "kernel / MoorDyn"),
+                       ("numpy_over_moordyn", "numpy / MoorDyn"),
+                       ("kernel_over_numpy", "kernel / numpy")):
+        if key in res:
+            text.append(f"    {label:17s} {f(res[key])}   rounds "
+                        + " ".join(f"{v:.2f}" for v in res[key]["rounds"]))
+    if "jit" in res:
+        j = res["jit"]
+        text.append(f"  kernel JIT compile: cold {j['cold']['compile']:.2f} s (empty cache), warm "
+                    f"{j['warm']['compile']:.2f} s (from the cache); numba import "
+                    f"{j['warm']['import']:.2f} s")
+    res["text"] = "\n".join(text)
+    return res

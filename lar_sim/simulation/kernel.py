@@ -1,0 +1,766 @@
+"""The compiled control period (issue 10): a whole period's RK4 steps in one numba call.
+
+``lar_sim.physics.dynamics`` stays the readable reference: the lumped-mass right-hand side of
+thesis Section 4.1 as a few dense products with the model's incidence maps. At 30 nodes numpy's
+per-call overhead is most of its cost (about 45 us per right-hand side, a real-time factor near
+6), so this module does the same arithmetic in compiled loops over the non-zeros of those maps
+(kept as CSR arrays built from the model's own matrices, so the topology has one source), for:
+
+* the tension and Eq. 4.3 damping of every segment (zero when slack or cut: the ``alive`` mask),
+  its weight and cross-flow drag, the bodies' weight, buoyancy and drag (Eqs. 4.1, 4.2, 4.4);
+* the node masses with added mass, frozen over the period as ``Simulation.advance`` does;
+* a rigid payload platform: attachment offsets R p, the Eq. 4.14 moment about its centre,
+  the quaternion kinematics and Euler's equation (Eq. 4.13), the quaternion renormalised after
+  each step;
+* the wind: the Eq. 3.17 mean profile (position-dependent, so evaluated at each stage's points)
+  plus the precomputed gust series of ``GustField`` (position-independent: the stations are
+  fixed), interpolated in time inside the kernel exactly as ``GustField.at`` does;
+* the ground clamp of a cut tether's nodes, and the winch plan (``Winches.plan``'s arithmetic).
+
+The operations follow the numpy reference's order, so a right-hand side agrees to round-off
+(the reference's BLAS products may sum in another order, a few ulps) and trajectories to far
+below a micrometre (test/test_kernel.py).
+
+The JIT cache must work for a read-only installed package: unless NUMBA_CACHE_DIR is set, it is
+set here, before numba is imported, to ``$XDG_CACHE_HOME/lar_sim/numba`` (``~/.cache/...``).
+``warm()`` compiles (or loads) every kernel once, e.g. after installation.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from collections import namedtuple
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+def cache_dir() -> str:
+    """The user cache directory for numba's compiled kernels (XDG base directory spec)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "lar_sim", "numba")
+
+
+os.environ.setdefault("NUMBA_CACHE_DIR", cache_dir())
+
+try:
+    import numba
+    from numba import njit
+except ImportError as exc:  # the numpy reference path remains
+    numba = None
+    AVAILABLE = False
+    UNAVAILABLE_REASON = f"numba is not importable ({exc})"
+else:
+    AVAILABLE = True
+    UNAVAILABLE_REASON = ""
+    if not numba.config.CACHE_DIR:  # numba was imported before this module set the variable
+        numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+
+def _jit(fn=None, inline: bool = False):
+    """@njit(cache=True) with numpy's float error model (inf/nan, as the reference), or the
+    plain function when numba is missing (never called then: Simulation falls back). The
+    helpers are inlined: a call that passes the model's tuple of arrays costs a reference
+    count update per array, more than the helper's work."""
+    def wrap(f):
+        if not AVAILABLE:
+            return f
+        return njit(cache=True, error_model="numpy", inline="always" if inline else "never")(f)
+    return wrap if fn is None else wrap(fn)
+
+
+# -- the compiled pieces --------------------------------------------------------------------
+
+
+@_jit(inline=True)
+def _csr_rows(ptr, idx, val, x, out, accumulate):
+    """out (+)= M @ x for M in CSR form and x of shape (n, 3), summing in column order."""
+    for i in range(ptr.size - 1):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            j = idx[k]
+            c = val[k]
+            s0 += c * x[j, 0]
+            s1 += c * x[j, 1]
+            s2 += c * x[j, 2]
+        if accumulate:
+            out[i, 0] += s0
+            out[i, 1] += s1
+            out[i, 2] += s2
+        else:
+            out[i, 0] = s0
+            out[i, 1] = s1
+            out[i, 2] = s2
+
+
+@_jit(inline=True)
+def _air(air_const, rho0, lapse_ratio, air_exp, z):
+    """ISO 2533 density (AirDensity.__call__)."""
+    if air_const:
+        return rho0
+    return rho0 * (1.0 - lapse_ratio * z) ** air_exp
+
+
+@_jit(inline=True)
+def _quat_matrix(y, o, R):
+    """matrix_from_quat of the quaternion at y[o:o+4] into R."""
+    w = y[o]
+    x = y[o + 1]
+    yy = y[o + 2]
+    z = y[o + 3]
+    R[0, 0] = 1 - 2 * (yy * yy + z * z)
+    R[0, 1] = 2 * (x * yy - w * z)
+    R[0, 2] = 2 * (x * z + w * yy)
+    R[1, 0] = 2 * (x * yy + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (yy * z - w * x)
+    R[2, 0] = 2 * (x * z - w * yy)
+    R[2, 1] = 2 * (yy * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + yy * yy)
+
+
+@_jit(inline=True)
+def _gather(p, y, with_velocity, G, Gv, R, r, rv):
+    """Segment vectors, midpoints and body positions (and velocities) with the rigid bodies'
+    attachment offsets (dynamics._gathered); R, r, rv of each body filled on the way."""
+    _att_body = p.att_body
+    _att_pts = p.att_pts
+    _ag_ptr = p.ag_ptr
+    _ag_idx = p.ag_idx
+    _ag_val = p.ag_val
+    seg_a = p.seg_a
+    seg_b = p.seg_b
+    win = p.winches
+    body_nodes = p.body_nodes
+    nf = p.n_free
+    n3 = 3 * nf
+    ns = seg_a.size
+    # model.gather's rows, each a difference or a mean of two ends (the winch ends fixed):
+    # the same sums the reference's products make, without their zeros
+    for s in range(ns):
+        a = seg_a[s]
+        b = seg_b[s]
+        for c in range(3):
+            xa = y[3 * a + c] if a < nf else win[a - nf, c]
+            xb = y[3 * b + c] if b < nf else win[b - nf, c]
+            G[s, c] = xb - xa
+            G[ns + s, c] = 0.5 * xa + 0.5 * xb
+            if with_velocity:
+                va = y[n3 + 3 * a + c] if a < nf else 0.0
+                vb = y[n3 + 3 * b + c] if b < nf else 0.0
+                Gv[s, c] = vb - va
+                Gv[ns + s, c] = 0.5 * va + 0.5 * vb
+    for j in range(body_nodes.size):
+        n = body_nodes[j]
+        for c in range(3):
+            G[2 * ns + j, c] = y[3 * n + c]
+            if with_velocity:
+                Gv[2 * ns + j, c] = y[n3 + 3 * n + c]
+    nb = p.J.shape[0]
+    if nb == 0:
+        return
+    base = 6 * nf
+    for b in range(nb):
+        o = base + 7 * b
+        _quat_matrix(y, o, R[b])
+        wx = y[o + 4]
+        wy = y[o + 5]
+        wz = y[o + 6]
+        # R @ omega, the inertial angular velocity
+        W0 = R[b, 0, 0] * wx + R[b, 0, 1] * wy + R[b, 0, 2] * wz
+        W1 = R[b, 1, 0] * wx + R[b, 1, 1] * wy + R[b, 1, 2] * wz
+        W2 = R[b, 2, 0] * wx + R[b, 2, 1] * wy + R[b, 2, 2] * wz
+        for a in range(_att_body.size):
+            if _att_body[a] != b:
+                continue
+            for i in range(3):  # r = attachments @ R.T
+                r[a, i] = (_att_pts[a, 0] * R[b, i, 0] + _att_pts[a, 1] * R[b, i, 1]
+                           + _att_pts[a, 2] * R[b, i, 2])
+            rv[a, 0] = W1 * r[a, 2] - W2 * r[a, 1]
+            rv[a, 1] = W2 * r[a, 0] - W0 * r[a, 2]
+            rv[a, 2] = W0 * r[a, 1] - W1 * r[a, 0]
+    # G += attach_gather @ r (the reference adds body by body: the same sums for one body)
+    _csr_rows(_ag_ptr, _ag_idx, _ag_val, r, G, True)
+    if with_velocity:
+        _csr_rows(_ag_ptr, _ag_idx, _ag_val, rv, Gv, True)
+
+
+@_jit(inline=True)
+def _inv_masses(p, y, l0, G, Gv, R, r, rv, out):
+    """1 / (mass + added mass) of every free node (dynamics.node_masses, Eqs. 4.1, 4.2, 4.4)."""
+    _mu = p.mu
+    _ca = p.ca
+    _diameter = p.diameter
+    _body_nodes = p.body_nodes
+    _body_mass = p.body_mass
+    _body_added_volume = p.body_added_volume
+    ns = p.EA.size
+    _gather(p, y, False, G, Gv, R, r, rv)
+    seg_mass = np.empty(ns)
+    for s in range(ns):
+        rho = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, G[ns + s, 2])
+        seg_mass[s] = (_mu[s] + _ca[s] * rho * np.pi * _diameter[s] ** 2 / 4.0) * l0[s]
+    nf = p.n_free
+    out[:] = 0.0
+    for s in range(ns):  # model.mass_incidence: half of each segment to each free end
+        if p.seg_a[s] < nf:
+            out[p.seg_a[s]] += 0.5 * seg_mass[s]
+        if p.seg_b[s] < nf:
+            out[p.seg_b[s]] += 0.5 * seg_mass[s]
+    for j in range(_body_nodes.size):
+        rho = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, G[2 * ns + j, 2])
+        out[_body_nodes[j]] += _body_mass[j] + rho * _body_added_volume[j]
+    for i in range(p.n_free):
+        out[i] = 1.0 / out[i]
+
+
+@_jit(inline=True)
+def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
+    """dy/dt (dynamics.rhs): Section 4.1's node equations, then each rigid body's quaternion
+    kinematics and Euler equation (Eq. 4.13) under the Eq. 4.14 moment. ``w`` is scratch."""
+    ns = p.EA.size
+    _EA = p.EA
+    _cv = p.cv
+    _wind_dir = p.wind_dir
+    _gusts = p.gusts
+    _drag_coef = p.drag_coef
+    _seg_weight = p.seg_weight
+    _buoy_per_rho = p.buoy_per_rho
+    _body_weight = p.body_weight
+    _att_body = p.att_body
+    _J = p.J
+    _J_inv = p.J_inv
+    nf = p.n_free
+    n3 = 3 * nf
+    G, Gv, R, r, rv = w.G, w.Gv, w.R, w.r, w.rv
+    tangent, length, f_int, load, tension = w.tangent, w.length, w.f_int, w.load, w.tension
+    F, F2, fa, fa2 = w.F, w.F2, w.f_att, w.f_att2
+    _gather(p, y, True, G, Gv, R, r, rv)
+    for s in range(ns):
+        dx0 = G[s, 0]
+        dx1 = G[s, 1]
+        dx2 = G[s, 2]
+        L = math.sqrt(dx0 * dx0 + dx1 * dx1 + dx2 * dx2)
+        length[s] = L
+        t0 = dx0 / L
+        t1 = dx1 / L
+        t2 = dx2 / L
+        tangent[s, 0] = t0
+        tangent[s, 1] = t1
+        tangent[s, 2] = t2
+        rate = Gv[s, 0] * t0 + Gv[s, 1] * t1 + Gv[s, 2] * t2  # Eq. 4.3: rate of stretch
+        f = _EA[s] * (L - l0[s]) / l0[s] + _cv[s] * rate
+        f = max(f, 0.0) * (1.0 if L > l0[s] else 0.0)
+        if use_alive:
+            f = f * alive[s]
+        f_int[s] = f
+        tension[s, 0] = f * t0
+        tension[s, 1] = f * t1
+        tension[s, 2] = f * t2
+    # the wind at the stage time: gusts interpolated as GustField.at, the Eq. 3.17 mean at z
+    gi = 0
+    gw = 0.0
+    if p.has_gusts:
+        x = (t % p.gust_period) / p.gust_dt
+        gi = int(x)
+        gw = x - gi
+    npt = G.shape[0] - ns
+    for e in range(npt):
+        z = G[ns + e, 2]
+        rho = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
+        hz = min(max(z, 0.0), p.wind_zg)
+        sp = p.wind_speed * (hz * (1.0 / p.wind_zg)) ** p.wind_exp
+        u0 = sp * _wind_dir[0]
+        u1 = sp * _wind_dir[1]
+        u2 = sp * _wind_dir[2]
+        if p.has_gusts:
+            u0 = u0 + (_gusts[gi, e, 0] + gw * (_gusts[gi + 1, e, 0] - _gusts[gi, e, 0]))
+            u1 = u1 + (_gusts[gi, e, 1] + gw * (_gusts[gi + 1, e, 1] - _gusts[gi, e, 1]))
+            u2 = u2 + (_gusts[gi, e, 2] + gw * (_gusts[gi + 1, e, 2] - _gusts[gi, e, 2]))
+        u0 = u0 - Gv[ns + e, 0]
+        u1 = u1 - Gv[ns + e, 1]
+        u2 = u2 - Gv[ns + e, 2]
+        coef = _drag_coef[e] * rho
+        if e < ns:  # cross-flow drag: the component normal to the segment
+            un = u0 * tangent[e, 0] + u1 * tangent[e, 1] + u2 * tangent[e, 2]
+            u0 = u0 - un * tangent[e, 0]
+            u1 = u1 - un * tangent[e, 1]
+            u2 = u2 - un * tangent[e, 2]
+            coef = coef * length[e]
+        c = coef * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        load[e, 0] = c * u0
+        load[e, 1] = c * u1
+        load[e, 2] = c * u2
+        if e < ns:
+            load[e, 2] -= _seg_weight[e] * l0[e]
+        else:
+            j = e - ns
+            load[e, 2] += _buoy_per_rho[j] * rho - _body_weight[j]
+    # model.scatter_tension (+T on the lower end, -T on the upper) and model.scatter_load
+    # (half of each segment's load to each end, then the bodies'), segment by segment
+    seg_a = p.seg_a
+    seg_b = p.seg_b
+    body_nodes = p.body_nodes
+    F[:, :] = 0.0
+    F2[:, :] = 0.0
+    for s in range(ns):
+        a = seg_a[s]
+        b = seg_b[s]
+        for c in range(3):
+            if a < nf:
+                F[a, c] += tension[s, c]
+                F2[a, c] += 0.5 * load[s, c]
+            if b < nf:
+                F[b, c] -= tension[s, c]
+                F2[b, c] += 0.5 * load[s, c]
+    for j in range(body_nodes.size):
+        for c in range(3):
+            F2[body_nodes[j], c] += load[ns + j, c]
+    for i in range(nf):
+        for c in range(3):
+            dy[i * 3 + c] = y[n3 + i * 3 + c]
+            dy[n3 + i * 3 + c] = (F[i, c] + F2[i, c]) * inv_mass[i]
+    nb = _J.shape[0]
+    if nb == 0:
+        return
+    _csr_rows(p.at_ptr, p.at_idx, p.at_val, tension, fa, False)
+    _csr_rows(p.al_ptr, p.al_idx, p.al_val, load, fa2, False)
+    base = 6 * nf
+    for b in range(nb):
+        m0 = 0.0
+        m1 = 0.0
+        m2 = 0.0
+        for a in range(_att_body.size):
+            if _att_body[a] != b:
+                continue
+            f0 = fa[a, 0] + fa2[a, 0]
+            f1 = fa[a, 1] + fa2[a, 1]
+            f2 = fa[a, 2] + fa2[a, 2]
+            m0 += r[a, 1] * f2 - r[a, 2] * f1
+            m1 += r[a, 2] * f0 - r[a, 0] * f2
+            m2 += r[a, 0] * f1 - r[a, 1] * f0
+        Rb = R[b]
+        M0 = Rb[0, 0] * m0 + Rb[1, 0] * m1 + Rb[2, 0] * m2  # R.T @ m: body frame, Eq. 4.14
+        M1 = Rb[0, 1] * m0 + Rb[1, 1] * m1 + Rb[2, 1] * m2
+        M2 = Rb[0, 2] * m0 + Rb[1, 2] * m1 + Rb[2, 2] * m2
+        o = base + 7 * b
+        qw = y[o]
+        qx = y[o + 1]
+        qy = y[o + 2]
+        qz = y[o + 3]
+        wx = y[o + 4]
+        wy = y[o + 5]
+        wz = y[o + 6]
+        dy[o] = 0.5 * (-qx * wx - qy * wy - qz * wz)  # quat_rate
+        dy[o + 1] = 0.5 * (qw * wx + qy * wz - qz * wy)
+        dy[o + 2] = 0.5 * (qw * wy - qx * wz + qz * wx)
+        dy[o + 3] = 0.5 * (qw * wz + qx * wy - qy * wx)
+        J = _J[b]
+        Jw0 = J[0, 0] * wx + J[0, 1] * wy + J[0, 2] * wz
+        Jw1 = J[1, 0] * wx + J[1, 1] * wy + J[1, 2] * wz
+        Jw2 = J[2, 0] * wx + J[2, 1] * wy + J[2, 2] * wz
+        e0 = M0 - (wy * Jw2 - wz * Jw1)  # Eq. 4.13: M - omega x J omega
+        e1 = M1 - (wz * Jw0 - wx * Jw2)
+        e2 = M2 - (wx * Jw1 - wy * Jw0)
+        Ji = _J_inv[b]
+        dy[o + 4] = Ji[0, 0] * e0 + Ji[0, 1] * e1 + Ji[0, 2] * e2
+        dy[o + 5] = Ji[1, 0] * e0 + Ji[1, 1] * e1 + Ji[1, 2] * e2
+        dy[o + 6] = Ji[2, 0] * e0 + Ji[2, 1] * e1 + Ji[2, 2] * e2
+
+
+@_jit(inline=True)
+def _stage_l0(l0_step, rate, t, ts, out):
+    """inp.l0 + inp.l0_rate * (t - inp.t0), as dynamics.rhs ramps the reeled segments."""
+    for s in range(out.size):
+        out[s] = l0_step[s] + rate[s] * (t - ts)
+
+
+@_jit
+def _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, use_alive, ground_nodes,
+            ground, w):
+    """One control period (Simulation.advance after the winch plan): ``steps`` RK4 steps of h
+    from t0 with the reel rates v on the lowermost segments, node masses frozen at the start.
+    Returns (y, l0 at the period's end)."""
+    ns = p.EA.size
+    n = y0.size
+    rate = np.zeros(ns)
+    for i in range(lower.size):
+        rate[lower[i]] = v[i]
+    inv_mass = np.empty(p.n_free)
+    _inv_masses(p, y0, l0_start, w.G, w.Gv, w.R, w.r, w.rv, inv_mass)
+    y = y0.copy()
+    ys = np.empty(n)
+    l0_step = np.empty(ns)
+    l0 = np.empty(ns)
+    nb = p.J.shape[0]
+    base = 6 * p.n_free
+    n3 = 3 * p.n_free
+    K = np.empty((4, n))
+    for k in range(steps):
+        ts = t0 + k * h
+        for s in range(ns):
+            l0_step[s] = l0_start[s] + rate[s] * (ts - t0)
+        th = ts + 0.5 * h
+        for stage in range(4):  # rk4_step: one inlined right-hand side, four stages
+            if stage == 0:
+                ys[:] = y
+                tk = ts
+            else:
+                hk = h if stage == 3 else 0.5 * h
+                tk = ts + h if stage == 3 else th
+                for i in range(n):
+                    ys[i] = y[i] + hk * K[stage - 1, i]
+            _stage_l0(l0_step, rate, tk, ts, l0)
+            _rhs(p, tk, ys, l0, inv_mass, alive, use_alive, w, K[stage])
+        for i in range(n):
+            y[i] = y[i] + (h / 6.0) * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+        for b in range(nb):  # dynamics.normalize
+            o = base + 7 * b
+            nq = math.sqrt(y[o] * y[o] + y[o + 1] * y[o + 1] + y[o + 2] * y[o + 2]
+                           + y[o + 3] * y[o + 3])
+            for j in range(4):
+                y[o + j] = y[o + j] / nq
+        for j in range(ground_nodes.size):  # Simulation._ground: a cut tether's nodes
+            g = ground_nodes[j]
+            if y[3 * g + 2] < ground[j]:
+                y[3 * g + 2] = ground[j]
+                for j in range(3):
+                    y[n3 + 3 * g + j] = 0.0
+    l0_end = np.empty(ns)
+    for s in range(ns):
+        l0_end[s] = l0_start[s] + rate[s] * period
+    return y, l0_end
+
+
+@_jit
+def _plan(total, target, rate, last_command_time, holding, failed, t, expect_commands,
+          timeout, a, T, max_rate):
+    """Winches.plan's arithmetic: (target, holding, rate) after planning the coming period."""
+    n = total.size
+    target = target.copy()
+    holding = holding.copy()
+    v = np.empty(n)
+    aT = a * T
+    for i in range(n):
+        if expect_commands:
+            silent = (t - last_command_time[i]) > timeout
+            if silent and not holding[i]:
+                target[i] = total[i]
+            holding[i] = holding[i] or silent
+        tg = total[i] if (holding[i] or failed[i]) else target[i]
+        err = tg - total[i]
+        v_brake = 0.5 * (math.sqrt(aT ** 2 + 8.0 * a * abs(err)) - aT)
+        mag = min(min(max_rate, v_brake), abs(err) / T)
+        sgn = 1.0 if err > 0 else (-1.0 if err < 0 else (0.0 if err == 0 else err))
+        vd = sgn * mag
+        lo = rate[i] - aT
+        hi = rate[i] + aT
+        vd = min(max(vd, lo), hi)
+        v[i] = 0.0 if failed[i] else vd
+    return target, holding, v
+
+
+@_jit
+def _needs_remesh(l0, tether_segments, failed, lo, hi):
+    """Whether Simulation.remesh could change anything: some live tether's lowermost segment
+    near or outside [lo, hi] x the others' mean (a 1e-9 margin: the exact test stays the
+    reference's)."""
+    for i in range(tether_segments.shape[0]):
+        if failed[i]:
+            continue
+        segs = tether_segments[i]
+        m = 0.0
+        for j in range(1, segs.size):
+            m += l0[segs[j]]
+        m /= segs.size - 1
+        x = l0[segs[0]]
+        if not (lo * m * (1 + 1e-9) < x < hi * m * (1 - 1e-9)):
+            return True
+    return False
+
+
+@_jit(inline=True)
+def _new_work(p):
+    """Scratch arrays of one right-hand side (see ``Work``)."""
+    ns = p.EA.size
+    nf = p.n_free
+    nb = p.J.shape[0]
+    k = p.att_body.size
+    return Work(np.empty((2 * ns + 2, 3)), np.empty((2 * ns + 2, 3)), np.empty((nb, 3, 3)),
+                np.empty((k, 3)), np.empty((k, 3)), np.empty((ns, 3)), np.empty(ns),
+                np.empty(ns), np.empty((ns + 2, 3)), np.empty((ns, 3)), np.empty((nf, 3)),
+                np.empty((nf, 3)), np.empty((k, 3)), np.empty((k, 3)))
+
+
+@_jit
+def _advance(pt, y0, l0_start, lower, total, target, rate, last_command_time, holding,
+             failed, t0, expect_commands, timeout, max_acceleration, max_rate, period, h, steps,
+             alive, use_alive, ground_nodes, ground):
+    """The winch plan, then the period's RK4 steps: one compiled call per control period.
+    The model comes as a plain tuple (numba's dispatcher types that in C; a named tuple of
+    arrays costs some 20 us per call to type), the scratch arrays are allocated here."""
+    p = Packed(*pt)
+    w = _new_work(p)
+    target, holding, v = _plan(total, target, rate, last_command_time, holding, failed, t0,
+                               expect_commands, timeout, max_acceleration, period, max_rate)
+    y, l0 = _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, use_alive,
+                    ground_nodes, ground, w)
+    return y, l0, target, holding, v
+
+
+# -- packing a model ------------------------------------------------------------------------
+
+Packed = namedtuple("Packed", [
+    "n_free", "seg_a", "seg_b", "winches",
+    "EA", "cv", "mu", "ca", "diameter", "drag_coef", "seg_weight", "buoy_per_rho",
+    "body_weight", "body_nodes", "body_mass", "body_added_volume",
+    "air_const", "rho0", "lapse_ratio", "air_exp",
+    "wind_speed", "wind_zg", "wind_exp", "wind_dir",
+    "has_gusts", "gusts", "gust_dt", "gust_period",
+    "att_body", "att_pts", "ag_ptr", "ag_idx", "ag_val", "at_ptr", "at_idx", "at_val",
+    "al_ptr", "al_idx", "al_val", "J", "J_inv"])
+
+Work = namedtuple("Work", ["G", "Gv", "R", "r", "rv", "tangent", "length", "f_int", "load",
+                           "tension", "F", "F2", "f_att", "f_att2"])
+
+
+def _csr(M: np.ndarray):
+    """(row pointers, column indices, values) of the non-zeros of a dense matrix, by row."""
+    M = np.asarray(M, float)
+    rows, cols = np.nonzero(M)
+    ptr = np.zeros(M.shape[0] + 1, np.int64)
+    np.add.at(ptr, rows + 1, 1)
+    return np.cumsum(ptr), cols.astype(np.int64), M[rows, cols].copy()
+
+
+def _check_incidence(model) -> None:
+    """The kernel gathers and scatters by segment ends (seg_a, seg_b); the reference by the
+    model's matrices. They must be the same maps, exactly, or the kernel refuses the model."""
+    nf, ns = model.n_free, model.n_segments
+    P = np.vstack([np.eye(nf), np.zeros((model.n_tethers, nf))])  # extended node <- free node
+    W = np.vstack([np.zeros((nf, 3)), model.winches])
+    a, b = np.asarray(model.seg_a), np.asarray(model.seg_b)
+    sel = np.zeros((2, nf))
+    sel[0, model.body_nodes[0]] = sel[1, model.body_nodes[1]] = 1.0
+    gather = np.vstack([P[b] - P[a], 0.5 * P[a] + 0.5 * P[b], sel])
+    fixed = np.vstack([W[b] - W[a], 0.5 * W[a] + 0.5 * W[b], np.zeros((2, 3))])
+    half = 0.5 * (P[a] + P[b]).T
+    checks = {"gather": (gather, model.gather), "gather_fixed": (fixed, model.gather_fixed),
+              "scatter_tension": ((P[a] - P[b]).T, model.scatter_tension),
+              "scatter_load": (np.hstack([half, sel.T]), model.scatter_load),
+              "mass_incidence": (half, model.mass_incidence)}
+    for name, (mine, theirs) in checks.items():
+        if mine.shape != theirs.shape or not np.array_equal(mine, theirs):
+            raise ValueError(f"model.{name} is not the segment-end map the kernel assumes")
+    if model.body_nodes.size != 2 or ns != a.size:
+        raise ValueError("the kernel assumes two point bodies (payload, aerostat)")
+
+
+def supports(wind) -> str | None:
+    """Why the kernel cannot evaluate this wind field (None: it can): the mean profile plus
+    no gusts or a ``GustField``'s series."""
+    from lar_sim.physics.environment import MeanWind, WindField
+    from lar_sim.physics.turbulence import GustField
+
+    if type(wind) is not WindField or type(wind.mean) is not MeanWind:
+        return f"wind field {type(wind).__name__} is not the mean profile + GustField"
+    if wind.gusts is not None and type(wind.gusts) is not GustField:
+        return f"gust field {type(wind.gusts).__name__} is not a GustField"
+    return None
+
+
+def pack(model, wind) -> Packed:
+    """The model's maps and parameters and the wind's series as flat arrays for the kernel."""
+    ns = model.n_segments
+    air = model.air
+    mean = wind.mean
+    gusts = wind.gusts
+    if gusts is not None and gusts.samples.shape[1] != ns + 2:
+        raise ValueError(f"gust field has {gusts.samples.shape[1]} stations, the model "
+                         f"{ns + 2} (segment midpoints, payload, aerostat)")
+    rigid = model.rigid
+    if rigid:
+        att_body = np.concatenate([np.full(len(rn.body.attachments), b)
+                                   for b, rn in enumerate(rigid)]).astype(np.int64)
+        att_pts = np.vstack([rn.body.attachments for rn in rigid])
+        ag = _csr(np.hstack([rn.attach_gather for rn in rigid]))
+        at = _csr(np.vstack([rn.attach_tension for rn in rigid]))
+        al = _csr(np.vstack([rn.attach_load for rn in rigid]))
+        J = np.array([rn.body._J for rn in rigid])
+        J_inv = np.array([rn.body._J_inv for rn in rigid])
+    else:
+        att_body = np.zeros(0, np.int64)
+        att_pts = np.zeros((0, 3))
+        ag = _csr(np.zeros((2 * ns + 2, 0)))
+        at = _csr(np.zeros((0, ns)))
+        al = _csr(np.zeros((0, ns + 2)))
+        J = J_inv = np.zeros((0, 3, 3))
+    f = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    _check_incidence(model)
+    return Packed(
+        n_free=int(model.n_free), seg_a=np.asarray(model.seg_a, np.int64),
+        seg_b=np.asarray(model.seg_b, np.int64), winches=f(model.winches),
+        EA=f(model.EA), cv=f(model.cv), mu=f(model.mu), ca=f(model.ca),
+        diameter=f(model.diameter), drag_coef=f(model.drag_coef),
+        seg_weight=f(model.segment_weight_per_l0), buoy_per_rho=f(model.body_buoyancy_per_rho),
+        body_weight=f(model.body_weight), body_nodes=np.asarray(model.body_nodes, np.int64),
+        body_mass=f(model.body_mass), body_added_volume=f(model.body_added_volume),
+        air_const=air.model == "constant", rho0=float(air.rho0),
+        lapse_ratio=float(air.lapse / air.T0), air_exp=float(air.exponent),
+        wind_speed=float(mean.speed), wind_zg=float(mean.gradient_height),
+        wind_exp=float(mean.exponent), wind_dir=f(mean.direction),
+        has_gusts=gusts is not None,
+        gusts=f(gusts.samples) if gusts is not None else np.zeros((2, ns + 2, 3)),
+        gust_dt=float(gusts.dt) if gusts is not None else 1.0,
+        gust_period=float(gusts.period) if gusts is not None else 1.0,
+        att_body=att_body, att_pts=f(att_pts), ag_ptr=ag[0], ag_idx=ag[1], ag_val=ag[2],
+        at_ptr=at[0], at_idx=at[1], at_val=at[2], al_ptr=al[0], al_idx=al[1], al_val=al[2],
+        J=f(J), J_inv=f(J_inv))
+
+
+def workspace(model) -> Work:
+    """Scratch arrays of one right-hand side (allocated once per Simulation)."""
+    ns, nf = model.n_segments, model.n_free
+    k = sum(len(rn.body.attachments) for rn in model.rigid)
+    z = np.zeros
+    return Work(G=z((2 * ns + 2, 3)), Gv=z((2 * ns + 2, 3)), R=z((len(model.rigid), 3, 3)),
+                r=z((k, 3)), rv=z((k, 3)), tangent=z((ns, 3)), length=z(ns), f_int=z(ns),
+                load=z((ns + 2, 3)), tension=z((ns, 3)), F=z((nf, 3)), F2=z((nf, 3)),
+                f_att=z((k, 3)), f_att2=z((k, 3)))
+
+
+class PeriodKernel:
+    """The compiled period of one Simulation's model and wind (see the module docstring)."""
+
+    def __init__(self, model, wind):
+        self.model = model
+        self.packed = pack(model, wind)
+        self.work = workspace(model)
+        self.lower = np.ascontiguousarray(model.lowermost(), dtype=np.int64)
+        self.tether_segments = np.ascontiguousarray(model.tether_segments, dtype=np.int64)
+        self._no_nodes = np.zeros(0, np.int64)
+        self._no_heights = np.zeros(0)
+        self.pt = tuple(self.packed)
+
+    def rhs(self, t: float, y: np.ndarray, l0: np.ndarray, inv_mass: np.ndarray,
+            alive: np.ndarray | None = None) -> np.ndarray:
+        """One right-hand side evaluation (dynamics.rhs with StepInputs(l0, 0, t, inv_mass,
+        alive)): for comparison with the reference."""
+        dy = np.empty(y.size)
+        use = alive is not None
+        a = np.ones(self.model.n_segments) if alive is None else np.asarray(alive, float)
+        _rhs(self.packed, float(t), np.ascontiguousarray(y, float),
+             np.ascontiguousarray(l0, float), np.ascontiguousarray(np.ravel(inv_mass), float),
+             a, use, self.work, dy)
+        return dy
+
+    def inv_masses(self, y: np.ndarray, l0: np.ndarray) -> np.ndarray:
+        out = np.empty(self.model.n_free)
+        w = self.work
+        _inv_masses(self.packed, np.ascontiguousarray(y, float), np.ascontiguousarray(l0, float),
+                    w.G, w.Gv, w.R, w.r, w.rv, out)
+        return out
+
+    def needs_remesh(self, l0: np.ndarray, failed: np.ndarray, lo: float, hi: float) -> bool:
+        return bool(_needs_remesh(l0, self.tether_segments, failed, lo, hi))
+
+    def ground_nodes(self, failed: np.ndarray, ground) -> tuple[np.ndarray, np.ndarray]:
+        """The free nodes of the cut tethers and the height each is clamped at (its tether's
+        ground, Simulation._ground; ``ground`` one height or one per tether)."""
+        if not failed.any():
+            return self._no_nodes, self._no_heights
+        heights = np.broadcast_to(np.asarray(ground, float), failed.shape)
+        cut = np.flatnonzero(failed)
+        nodes = [self.model.tether_nodes[i][1:-1] for i in cut]
+        return (np.concatenate(nodes).astype(np.int64),
+                np.concatenate([np.full(len(n), heights[i]) for n, i in zip(nodes, cut)]))
+
+    def advance(self, d, winches, expect_commands: bool, h: float, steps: int, ground):
+        """Plan the winches of ``d`` (a SimData; its WinchState updated as Winches.plan does)
+        and integrate one period: (y, l0) at its end, and the planned reel rates."""
+        s, cfg = d.winch, winches.cfg
+        y, l0, s.target, s.holding, s.rate = _advance(
+            self.pt, np.ascontiguousarray(d.y, float), np.ascontiguousarray(d.l0, float),
+            self.lower, s.total, s.target, s.rate, s.last_command_time, s.holding, s.failed,
+            float(d.t), bool(expect_commands), float(cfg.command_timeout),
+            float(cfg.max_acceleration), float(cfg.max_rate), float(winches.period), float(h),
+            int(steps), d.alive, not d.alive.all(), *self.ground_nodes(s.failed, ground))
+        return y, l0
+
+    def compile(self, d, winches, h: float, ground) -> float:
+        """Compile (or load from the cache) the kernels for these argument types, on copies of
+        ``d``'s state (no step taken); the seconds it took."""
+        from copy import deepcopy
+
+        t = time.perf_counter()
+        scratch = deepcopy(d)
+        self.advance(scratch, winches, False, h, 0, ground)
+        self.needs_remesh(scratch.l0, scratch.winch.failed, 0.5, 1.5)
+        return time.perf_counter() - t
+
+
+_warned = set()
+
+
+def _warn_once(text: str) -> None:
+    if text not in _warned:
+        _warned.add(text)
+        log.warning(text)
+
+
+def choice(requested: str | None = None) -> str:
+    """"numba" or "numpy": the requested one, else $LAR_SIM_KERNEL, else numba when it
+    imports (the numpy right-hand side stays the reference and the fallback)."""
+    c = requested or os.environ.get("LAR_SIM_KERNEL") or ("numba" if AVAILABLE else "numpy")
+    if c not in ("numba", "numpy"):
+        raise ValueError(f"kernel must be 'numba' or 'numpy', got {c!r} (LAR_SIM_KERNEL?)")
+    return c
+
+
+def select(model, wind, requested: str | None = None) -> PeriodKernel | None:
+    """The compiled period for this model and wind, or None where the numpy reference must
+    integrate: numpy chosen, numba missing, or a wind field the kernel does not evaluate
+    (each fallback said once, as a warning)."""
+    if choice(requested) == "numpy":
+        return None
+    if not AVAILABLE:
+        _warn_once(f"lar_sim: {UNAVAILABLE_REASON}: the numpy reference right-hand side "
+                   f"integrates instead (several times slower; pip install numba)")
+        return None
+    why = supports(wind)
+    if why is not None:
+        _warn_once(f"lar_sim: {why}: the numpy reference right-hand side integrates instead")
+        return None
+    return PeriodKernel(model, wind)
+
+
+def warm(scenario_name: str = "triple_sphere") -> dict:
+    """Compile every kernel into the user cache (``lar-sim warm``), so that the first run after
+    an installation does not spend its start compiling. The kernels' argument types do not
+    depend on the scenario: one model with a rigid payload, turbulence and a cut tether covers
+    every run. Returns the seconds taken and the cache directory."""
+    if not AVAILABLE:
+        raise RuntimeError(UNAVAILABLE_REASON)
+    from lar_sim import scenario as scenario_mod
+    from lar_sim.physics.model import build
+    from lar_sim.physics.turbulence import wind_for
+    from lar_sim.simulation.stepping import Simulation
+
+    t = time.perf_counter()
+    scn = scenario_mod.load(scenario_name).with_overrides(**{
+        "payload.body": "rigid", "wind.turbulence.enabled": True})
+    model = build(scn)
+    from lar_sim import statics
+
+    eq = statics.equilibrium(model)
+    sim = Simulation(model, eq, wind=wind_for(model, eq.positions, 10.0, 0), kernel="numba")
+    k = sim._kernel
+    k.rhs(0.0, sim.y, sim.l0, k.inv_masses(sim.y, sim.l0))
+    sim.advance()
+    return {"seconds": time.perf_counter() - t, "cache_dir": numba.config.CACHE_DIR}

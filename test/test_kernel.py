@@ -1,0 +1,145 @@
+"""The compiled control period (issue 10) against the numpy reference: one right-hand side to
+1e-12 relative, and turbulent closed-loop runs (Eq. 4.6 per winch) to 1e-9 m: point payload,
+rigid payload with offset attachments (Eqs. 4.13, 4.14), a tether cut mid-run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_bodies import closed_loop, offset_scenario
+
+from lar_sim import scenario as scenario_mod
+from lar_sim import statics
+from lar_sim.physics import dynamics
+from lar_sim.physics.model import build
+from lar_sim.physics.turbulence import wind_for
+from lar_sim.simulation import kernel
+
+pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason=kernel.UNAVAILABLE_REASON)
+
+TURBULENT = {"wind.turbulence.enabled": True, "controller.start_delay": 5.0,
+             "controller.gain_ramp_time": 10.0}
+
+
+def turbulent(scn=None):
+    return (scn or scenario_mod.load("triple_sphere")).with_overrides(**TURBULENT)
+
+
+def same_run(monkeypatch, scn, duration: float):
+    """test_bodies.closed_loop (Eq. 4.6 per winch, turbulent) with the reference, then with
+    the kernel (LAR_SIM_KERNEL chooses): the payload within 1e-9 m at every period, every node,
+    the attitudes and the winches' state at the end alike."""
+    monkeypatch.setenv("LAR_SIM_KERNEL", "numpy")
+    ref, sim_ref = closed_loop(scn, duration)
+    monkeypatch.setenv("LAR_SIM_KERNEL", "numba")
+    got, sim = closed_loop(scn, duration)
+    assert (sim_ref.kernel, sim.kernel) == ("numpy", "numba")
+    gap = float(np.max(np.abs(got - ref)))
+    assert gap <= 1e-9, f"the kernel's payload is {gap:.3g} m from the reference's"
+    assert np.ptp(ref[:, 0]) > 0.01  # the gusts did move the payload
+    assert np.max(np.abs(sim.y - sim_ref.y)) <= 1e-9  # every node, velocity and attitude
+    for a, b in ((sim.data.l0, sim_ref.data.l0), (sim.data.winch.total, sim_ref.data.winch.total),
+                 (sim.data.winch.rate, sim_ref.data.winch.rate)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+    assert sim.data.events == sim_ref.data.events
+    assert sim.rhs_evaluations == sim_ref.rhs_evaluations
+    return sim, sim_ref
+
+
+def perturbed_state(model, eq, rng):
+    """The equilibrium with centimetre, cm/s and (rigid) milliradian perturbations: every term
+    of the right-hand side non-zero, slack segments included."""
+    y = dynamics.rest_state(model, eq.positions, eq.attitudes)
+    n6 = 6 * model.n_free
+    y[:n6] += rng.normal(scale=0.02, size=n6)
+    for j in range(len(model.rigid)):
+        o = n6 + 7 * j
+        y[o:o + 4] += rng.normal(scale=1e-3, size=4)
+        y[o:o + 4] /= np.linalg.norm(y[o:o + 4])
+        y[o + 4:o + 7] = rng.normal(scale=0.05, size=3)
+    return y
+
+
+@pytest.mark.parametrize("case", ["point", "offsets", "cut"])
+def test_one_right_hand_side_matches_the_reference(case):
+    """dy/dt of the kernel and of dynamics.rhs agree to 1e-12 of each block's largest value
+    (node velocities, accelerations, quaternion rates, angular accelerations), with gusts,
+    reeling (l0 ramped within the step) and, for the cut, a dead segment; so do the node
+    masses (Eqs. 4.1, 4.2, 4.4)."""
+    scn = turbulent(offset_scenario() if case == "offsets" else None)
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    wind = wind_for(model, eq.positions, 30.0, 7)
+    k = kernel.PeriodKernel(model, wind)
+    rng = np.random.default_rng(11)
+    y = perturbed_state(model, eq, rng)
+    alive = None
+    if case == "cut":
+        alive = np.ones(model.n_segments)
+        alive[model.tether_segments[1, 0]] = 0.0
+    l0_rate = np.zeros(model.n_segments)
+    l0_rate[model.lowermost()] = [0.3, -0.2, 0.1]
+    inp = dynamics.make_inputs(model, y, eq.l0, l0_rate, t0=12.3456, alive=alive)
+    inv_mass = k.inv_masses(y, eq.l0)
+    np.testing.assert_allclose(inv_mass, inp.inv_mass.ravel(), rtol=1e-14, atol=0)
+    t = 12.3456 + 0.0004  # inside the step: the reeled l0 is ramped as dynamics.rhs does
+    ref = dynamics.rhs(model, t, y, inp, wind)
+    got = k.rhs(t, y, inp.l0 + inp.l0_rate * (t - inp.t0), inp.inv_mass, alive)
+    n3 = 3 * model.n_free
+    blocks = [slice(0, n3), slice(n3, 2 * n3)]
+    blocks += [slice(2 * n3 + 7 * j + o, 2 * n3 + 7 * j + o + n)
+               for j in range(len(model.rigid)) for o, n in ((0, 4), (4, 3))]
+    for b in blocks:
+        scale = np.max(np.abs(ref[b]))
+        assert scale > 0
+        assert np.max(np.abs(got[b] - ref[b])) <= 1e-12 * scale
+
+
+def test_sixty_seconds_turbulent_closed_loop_point_payload(monkeypatch):
+    sim, _ = same_run(monkeypatch, turbulent(), 60.0)
+    assert not sim.model.rigid
+
+
+def test_rigid_payload_with_offset_attachments_closed_loop(monkeypatch):
+    """Eq. 4.14's moments turn the platform: the attitudes agree too."""
+    sim, ref = same_run(monkeypatch, turbulent(offset_scenario()), 30.0)
+    (q, w), (q_ref, w_ref) = sim.attitudes[0], ref.attitudes[0]
+    assert np.max(np.abs(w_ref)) > 1e-4  # it does turn
+    assert np.max(np.abs(q - q_ref)) <= 1e-9 and np.max(np.abs(w - w_ref)) <= 1e-9
+
+
+def test_tether_cut_closed_loop(monkeypatch):
+    """Tether 2 cut at its winch at 10 s: the dead segment, the stopped winch and the ground
+    clamp of its nodes as the reference."""
+    scn = turbulent().with_overrides(**{"events.cut_tether": 2, "events.cut_time": 10.0,
+                                        "events.cut_end": "winch"})
+    sim, _ = same_run(monkeypatch, scn, 30.0)
+    assert sim.data.winch.failed[1] and sim.data.alive[sim.model.tether_segments[1, 0]] == 0.0
+
+
+def test_choice_and_fallback(monkeypatch, caplog):
+    """LAR_SIM_KERNEL chooses; without numba the numpy reference runs and says so once."""
+    monkeypatch.setenv("LAR_SIM_KERNEL", "numpy")
+    assert kernel.choice() == "numpy" and kernel.choice("numba") == "numba"
+    monkeypatch.delenv("LAR_SIM_KERNEL")
+    assert kernel.choice() == "numba"
+    model = build(scenario_mod.load("triple_sphere"))
+    wind = wind_for(model, np.zeros((model.n_free, 3)), 1.0, 0)
+    monkeypatch.setattr(kernel, "AVAILABLE", False)
+    monkeypatch.setattr(kernel, "UNAVAILABLE_REASON", "numba is not importable (test)")
+    monkeypatch.setattr(kernel, "_warned", set())
+    with caplog.at_level("WARNING"):
+        assert kernel.select(model, wind, "numba") is None
+        assert kernel.select(model, wind, "numba") is None
+    lines = [r.getMessage() for r in caplog.records]
+    assert len(lines) == 1 and "numpy reference" in lines[0]
+    with pytest.raises(ValueError, match="'numba' or 'numpy'"):
+        kernel.choice("fortran")
+
+
+def test_cache_dir_respects_xdg(monkeypatch, tmp_path):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert kernel.cache_dir() == str(tmp_path / "lar_sim" / "numba")
+    import numba
+
+    assert numba.config.CACHE_DIR  # set before numba compiled anything
