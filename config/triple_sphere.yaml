@@ -33,8 +33,9 @@
       # reached in 4 s.
       slew_rate_deg_s: 0.2
       slew_acceleration_deg_s2: 0.05
-      # The statics server publishes the path at the controllers' rate (sim time), so that a
-      # controller never sees a setpoint older than one period: a smooth path.
+      # The statics server announces each re-pointing once (/lar/pointing/path) and every
+      # controller evaluates that path at its measurement's time; /lar/cp_setpoint samples it at
+      # this rate (sim time) for logs and viewers only.
       setpoint_rate: 100.0       # [Hz]
 
     atmosphere:
@@ -157,10 +158,6 @@
       ki: 5.0                    # [1/s]
       start_delay: 20.0          # [s] Section 4.3.3: wait for the initial transient
       gain_ramp_time: 100.0      # [s] Section 4.3.3: gains ramped from zero to full
-      # Setpoints arrive stamped, at their own pace; each controller extrapolates the last two
-      # linearly to its measurement's time, at most this long (a few setpoint periods; beyond it
-      # the path has stopped or its publisher is gone, and the last setpoint is held).
-      setpoint_horizon: 0.5      # [s]
 
     statics:                     # Fitzsimmons' procedure, Section 3.2
       force_tolerance: 1.5       # epsilon_f, Eq. 3.13
@@ -175,6 +172,12 @@
       # elastic (Eq. 3.1, 4.3), and aramid/LCP fibre ropes break at about 3.5 % strain. The
       # Table 3.3 cases reach 0.8-1.2 %.
       max_strain: 0.03
+      # Blocks B and F: newton solves the square 3-tether problem (Chapter 3); optimize is the
+      # constrained optimisation of Section 4.2.5 (needed for more tethers, usable for three).
+      block_solver: newton
+      # Block B's objective when optimising: Table 4.2's 1 (sum T), 2 (sum T^2, Eq. 4.7, the
+      # thesis' choice, Section 4.2.8), 3 (sum L0^2), 4 (sum (L0/d)^2), or 5 (T_1^2, Section 4.2.8).
+      no_wind_objective: 2
 
     recording:
       rate: 50.0                 # [Hz] state topics in the log

@@ -46,7 +46,7 @@ class Pointing:
     max_zenith_deg: float  # edge of the workspace
     slew_rate_deg_s: float  # angular rate of the setpoint path between pointings [deg/s]
     slew_acceleration_deg_s2: float  # its angular acceleration [deg/s^2]
-    setpoint_rate: float  # [Hz, sim time] how often the statics server publishes the path
+    setpoint_rate: float  # [Hz, sim time] how often /lar/cp_setpoint samples the path (logs, viewers)
 
 
 @dataclass(frozen=True)
@@ -170,7 +170,6 @@ class Controller:
     ki: float  # [1/s]
     start_delay: float  # [s]
     gain_ramp_time: float  # [s]
-    setpoint_horizon: float  # [s] longest linear extrapolation of the stamped setpoints
 
 
 @dataclass(frozen=True)
@@ -184,6 +183,8 @@ class Statics:
     refine: bool  # solve the dynamic model's own equilibrium afterwards
     refine_force_tolerance: float  # [N]
     max_strain: float  # largest tether strain an equilibrium may have [-]
+    block_solver: str  # Blocks B and F: "newton" (3 tethers, square) or "optimize" (Section 4.2.5)
+    no_wind_objective: int  # Block B's objective when optimising: Table 4.2's 1-4, 5 = T_1^2
 
 
 @dataclass(frozen=True)
@@ -417,7 +418,6 @@ RANGES: dict[str, Range] = {
     "controller.ki": Range(0, 1e4, "Eq. 4.6 gains are >= 0: a negative gain is positive feedback"),
     "controller.start_delay": Range(0, 1e5, "seconds before the gains ramp (Section 4.3.3)"),
     "controller.gain_ramp_time": Range(0, 1e5, "seconds of the gain ramp (Section 4.3.3)"),
-    "controller.setpoint_horizon": Range(0, 60, "seconds of setpoint extrapolation", lo_open=True),
     "statics.force_tolerance": Range(0, 1e4, "epsilon_f of Eq. 3.13 (1.5 N)", lo_open=True),
     "statics.relaxed_force_tolerance": Range(0, 1e4, "Eq. 3.13's relaxed tolerance (5 N)",
                                              lo_open=True),
@@ -427,6 +427,7 @@ RANGES: dict[str, Range] = {
     "statics.max_iterations": Range(1, 1e5, "Fitzsimmons iterations"),
     "statics.refine_force_tolerance": Range(0, 1e3, "largest net node force after refining",
                                             lo_open=True),
+    "statics.no_wind_objective": Range(1, 5, "Table 4.2's objectives 1-4 and Section 4.2.8's 5"),
     "statics.max_strain": Range(0, 0.1, "the cable model is linear elastic (Eq. 3.1, 4.3)",
                                 lo_open=True),
     "recording.rate": Range(0, 1000, "state topics [Hz]; at most one sample per control period",
@@ -438,6 +439,7 @@ CHOICES: dict[str, tuple] = {
     "integrator.method": ("rk4",),
     "controller.law": ("pid", "scheduled"),
     "payload.body": ("point", "rigid"),
+    "statics.block_solver": ("newton", "optimize"),
     "events.cut_end": ("winch", "top"),
 }
 
@@ -513,6 +515,9 @@ def _check_across(s: Scenario) -> None:
         raise ScenarioError("'tethers.attachment', 'payload.leash_attachment': a point payload has "
                             "every tether and the leash at its centre (all zeros); set "
                             "'payload.body: rigid' for offsets")
+    if s.statics.block_solver == "newton" and s.n_tethers != 3:
+        raise ScenarioError(f"'statics.block_solver' newton solves the determinate 3-tether system; "
+                            f"this scenario has {s.n_tethers} tethers: use optimize (Section 4.2.5)")
     if s.events.cut_tether > s.n_tethers:
         raise ScenarioError(f"'events.cut_tether' = {s.events.cut_tether}: the scenario has "
                             f"tethers 1..{s.n_tethers} (0 for no cut)")

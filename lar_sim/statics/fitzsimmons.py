@@ -6,17 +6,29 @@ from the winch (Eq. 3.7, Newton with an analytic Jacobian) and the winch force a
 its top meets the CP (Eqs. 3.8-3.12); the leash is marched down from the aerostat (Block D6);
 the resultant at the CP (Eq. 3.13) drives a length adjustment (Eqs. 3.14-3.16) until it
 vanishes. The procedure lumps each segment's mass at its midpoint (Fig. 3.1).
+
+With three tethers Blocks B and F are square and solved by Newton. With more (the redundant
+six-tether system, Section 4.2.5) they are constrained optimisations, solved here with
+scipy's SLSQP and analytic gradients in place of the thesis' CFSQP: Block B minimises a
+no-wind objective (Eq. 4.7, or one of Table 4.2's) subject to the CP balance (Eq. 4.8), the
+catenaries (Eq. 4.9) and no slack tether (Eq. 4.10); Block F minimises the length changes
+(Eq. 4.12) subject to the CP balance with them (Eq. 4.11). As in the thesis the optimiser can
+also solve the three-tether case (``statics.block_solver: optimize``).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import minimize
 
 from lar_sim.errors import StaticsError
 from lar_sim.physics.geometry import check_pointing, desired_cp
 from lar_sim.physics.model import SystemModel
 from lar_sim.statics.equilibrium import Equilibrium
 from lar_sim.statics.numerics import NewtonFailure, newton
+
+
+_EQ_3_12_ITERATIONS = 200  # Eq. 3.12's own iterations before the Newton fallback
 
 
 def catenary(H, V, L0, EA, w):
@@ -149,13 +161,120 @@ def _pointing(model: SystemModel, zenith_deg, azimuth_deg):
     return desired_cp(model.scenario.geometry.focal_radius, za, az)
 
 
-def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibrium:
-    """Fitzsimmons' statics, Blocks A-G of Fig. 3.2, for the desired CP."""
+def no_wind_objective(number: int, H, V, L0, dist):
+    """Table 4.2's no-wind objectives (1-4) and Section 4.2.8's objective 5, with their
+    gradients in (H, V, L0): (f, df/dH, df/dV, df/dL0). T_i = sqrt(H_i^2 + V_i^2) is the top
+    tension, d_i the winch-to-CP distance. Objective 2 is Eq. 4.7."""
+    T = np.sqrt(H * H + V * V)
+    z = np.zeros_like(H)
+    if number == 1:
+        return float(T.sum()), H / T, V / T, z
+    if number == 2:
+        return float(np.sum(T * T)), 2 * H, 2 * V, z
+    if number == 3:
+        return float(np.sum(L0 * L0)), z, z, 2 * L0
+    if number == 4:
+        return float(np.sum((L0 / dist) ** 2)), z, z, 2 * L0 / dist ** 2
+    if number == 5:
+        e = np.zeros_like(H)
+        e[0] = 1.0
+        return float(T[0] ** 2), 2 * H * e, 2 * V * e, z
+    raise ValueError(f"no-wind objective {number} is not one of 1-5")
+
+
+def _block_b_optimize(objective, span, rise, e_h, W_p, T_lz, EA, w, dist, x0):
+    """Block B as Section 4.2.5's optimisation: minimise the objective over (H, V, L0) subject
+    to the CP balance (Eq. 4.8), the catenaries (Eq. 4.9) and V_i >= W_i (Eq. 4.10)."""
+    n = span.size
+    scale = max(1.0, float(np.max(np.abs(x0[:2 * n]))))  # forces ~1e4 N, lengths ~1e3 m
+
+    def unpack(y):
+        return y[:n] * scale, y[n:2 * n] * scale, y[2 * n:]
+
+    def f(y):
+        H, V, L0 = unpack(y)
+        val, gH, gV, gL = objective(H, V, L0, dist)
+        s0 = scale * scale
+        return val / s0, np.concatenate([gH * scale, gV * scale, gL]) / s0
+
+    def eq(y):
+        H, V, L0 = unpack(y)
+        l, h, _ = catenary(H, V, L0, EA, w)
+        return np.concatenate([l - span, h - rise,
+                               [np.sum(H * e_h[:, 0]) / scale, np.sum(H * e_h[:, 1]) / scale,
+                                (-np.sum(V) - W_p + T_lz) / scale]])
+
+    def eq_jac(y):
+        H, V, L0 = unpack(y)
+        _, _, Jc = catenary(H, V, L0, EA, w)
+        J = np.zeros((2 * n + 3, 3 * n))
+        i = np.arange(n)
+        for r, rows in ((0, i), (1, n + i)):
+            J[rows, i] = Jc[:, r, 0] * scale
+            J[rows, n + i] = Jc[:, r, 1] * scale
+            J[rows, 2 * n + i] = Jc[:, r, 2]
+        J[2 * n, :n], J[2 * n + 1, :n], J[2 * n + 2, n:2 * n] = e_h[:, 0], e_h[:, 1], -1.0
+        return J
+
+    def slack(y):  # Eq. 4.10: V_i - W_i >= 0
+        H, V, L0 = unpack(y)
+        return (V - w * L0) / scale
+
+    def slack_jac(y):
+        J = np.zeros((n, 3 * n))
+        i = np.arange(n)
+        J[i, n + i] = 1.0
+        J[i, 2 * n + i] = -w / scale
+        return J
+
+    y0 = np.concatenate([x0[:2 * n] / scale, x0[2 * n:]])
+    res = minimize(f, y0, jac=True, method="SLSQP",
+                   constraints=[{"type": "eq", "fun": eq, "jac": eq_jac},
+                                {"type": "ineq", "fun": slack, "jac": slack_jac}],
+                   options={"maxiter": 500, "ftol": 1e-15})
+    viol = np.max(np.abs(eq(res.x)))
+    if viol > 1e-7 or np.min(slack(res.x)) < -1e-9:
+        raise StaticsError(f"no-wind analysis (Block B, Section 4.2.5) found no feasible "
+                           f"equilibrium: {res.message} (largest constraint violation {viol:.3g})")
+    H, V, L0 = unpack(res.x)
+    return H, V, L0, int(res.nit)
+
+
+def _block_f_optimize(R, d, L0, EA):
+    """Block F as Section 4.2.5's optimisation: the length changes of least square sum
+    (Eq. 4.12) that cancel the CP resultant R (Eq. 4.11)."""
+    def f(dL):
+        return float(dL @ dL), 2 * dL
+
+    def eq(dL):
+        return R - EA * (d.T @ (dL / (L0 * (L0 + dL))))
+
+    def eq_jac(dL):
+        return -EA * d.T * (1.0 / (L0 + dL) ** 2)[None, :]
+
+    dL0 = np.linalg.lstsq(eq_jac(np.zeros_like(L0)), -R, rcond=None)[0]  # the linearised answer
+    res = minimize(f, dL0, jac=True, method="SLSQP",
+                   constraints=[{"type": "eq", "fun": eq, "jac": eq_jac}],
+                   options={"maxiter": 200, "ftol": 1e-18})
+    if np.max(np.abs(eq(res.x))) > 1e-6:
+        raise StaticsError(f"length adjustment (Block F, Eq. 4.11) failed: {res.message}")
+    return res.x
+
+
+def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str | None = None,
+                objective: int | None = None) -> Equilibrium:
+    """Fitzsimmons' statics, Blocks A-G of Fig. 3.2, for the desired CP. ``solver``: "newton"
+    (three tethers: Blocks B and F square) or "optimize" (Section 4.2.5); default the
+    scenario's ``statics.block_solver``. ``objective``: Block B's no-wind objective (Table 4.2
+    numbers 1-4, 5 = T_1^2), default ``statics.no_wind_objective``."""
     scn = model.scenario
     st = scn.statics
     nt, nts = model.n_tethers, model.n_tether_segments
-    if nt != 3:
-        raise StaticsError(f"the Fitzsimmons statics is determinate for 3 tethers, not {nt}")
+    solver = st.block_solver if solver is None else solver
+    objective = st.no_wind_objective if objective is None else objective
+    if solver == "newton" and nt != 3:
+        raise StaticsError(f"'statics.block_solver' newton solves the determinate 3-tether system; "
+                           f"this one has {nt} tethers: use 'optimize' (Section 4.2.5)")
     tether, leash = scn.tether, scn.leash
     EA, w = tether.axial_stiffness, tether.linear_density * model.gravity
     winches = model.winches
@@ -178,7 +297,8 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
     e_h = d[:, :2] / horiz[:, None]  # horizontal unit vector from the CP toward each winch
     span, rise = horiz, cp[2] - winches[:, 2]
     A = (d / dist[:, None]).T  # Eq. 3.3
-    T0 = np.linalg.solve(A, np.array([0.0, 0.0, -T_lz + W_p]))
+    # the straight-line tensions (least-norm when redundant: a start for the optimiser)
+    T0 = np.linalg.lstsq(A, np.array([0.0, 0.0, -T_lz + W_p]), rcond=None)[0]
     if np.any(T0 <= 0):
         raise StaticsError(f"no equilibrium with all tethers taut at CP {cp.round(3).tolist()}: "
                            f"straight-line tensions {T0.round(0).tolist()} N")
@@ -187,7 +307,7 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
     V0 = -HV[2]  # vertical pull on the CP is downward; V is its magnitude
     x0 = np.concatenate([H0, V0, 0.99 * dist])  # Eq. 3.5
 
-    def block_b(x):
+    def block_b(x):  # the square Newton form (three tethers)
         H, V, L0 = x[:3], x[3:6], x[6:9]
         l, h, Jc = catenary(H, V, L0, EA, w)
         r = np.concatenate([l - span, h - rise,
@@ -199,11 +319,16 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
         J[6, 0:3], J[7, 0:3], J[8, 3:6] = e_h[:, 0], e_h[:, 1], -1.0
         return r, J
 
-    try:
-        xb, _, it_b = newton(block_b, x0, tol=1e-6)
-    except NewtonFailure as exc:
-        raise StaticsError(f"no-wind analysis (Block B) failed: {exc}") from None
-    H, V, L0 = xb[:3], xb[3:6], xb[6:9]
+    if solver == "newton":
+        try:
+            xb, _, it_b = newton(block_b, x0, tol=1e-6)
+        except NewtonFailure as exc:
+            raise StaticsError(f"no-wind analysis (Block B) failed: {exc}") from None
+        H, V, L0 = xb[:3], xb[3:6], xb[6:9]
+    else:
+        H, V, L0, it_b = _block_b_optimize(
+            lambda H, V, L0, dist: no_wind_objective(objective, H, V, L0, dist),
+            span, rise, e_h, W_p, T_lz, EA, w, dist, x0)
 
     # Block C: winch force on each tether's lower end (Eq. 3.6).
     F_winch = np.column_stack([H * e_h[:, 0], H * e_h[:, 1], -(V - w * L0)])
@@ -250,10 +375,15 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
         return nodes, F, np.array(tens[::-1])  # F = -F_bot: the leash force on the CP
 
     def converge_tethers(L0, F_winch):
-        """D1-D5: adjust each winch force until the tether top meets the CP (Eqs. 3.8-3.12)."""
+        """D1-D5: adjust each winch force until the tether top meets the CP (Eqs. 3.8-3.12).
+        Where Eq. 3.12's update does not settle (long, low-tension tethers sagging in wind: the
+        six-tether system's far side), the winch forces of those tethers are found instead by
+        Newton on the top's position, with a finite-difference Jacobian (beyond the thesis)."""
+        F_entry = F_winch.copy()
         alpha = np.full(nt, st.alpha)
         prev = np.full(nt, np.inf)
-        for inner in range(1, 500):
+        err = np.full(nt, np.inf)
+        for inner in range(1, 0 if newton_d4 else _EQ_3_12_ITERATIONS + 1):
             nodes, F_cp, tens = tether_profiles(L0, F_winch)
             top = nodes[:, -1]
             err = np.linalg.norm(top - cp, axis=1)  # Eq. 3.8
@@ -270,9 +400,32 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
             active = (err > st.position_tolerance)[:, None]
             F_winch = np.where(active, F_winch + dT, F_winch)
             if np.any(np.linalg.norm(F_winch, axis=1) <= 0):
-                raise StaticsError("a tether went slack while matching the CP (Block D5)")
-        raise StaticsError("tether tops did not reach the CP (Block D4) in 500 iterations")
+                break
+        settled = err <= st.position_tolerance
+        F_winch = np.where(settled[:, None], F_winch, F_entry)
+        newton_d4.append(True)  # the later outer iterations go straight to Newton
+        for newton_it in range(1, 51):
+            nodes, F_cp, tens = tether_profiles(L0, F_winch)
+            r = nodes[:, -1] - cp
+            err = np.linalg.norm(r, axis=1)
+            if np.all(err <= st.position_tolerance):
+                return nodes, F_cp, tens, F_winch, _EQ_3_12_ITERATIONS + newton_it
+            J = np.empty((nt, 3, 3))
+            for c in range(3):
+                h = 1e-6 * np.maximum(np.linalg.norm(F_winch, axis=1), 1.0)
+                Fp = F_winch.copy()
+                Fp[:, c] += h
+                J[:, :, c] = (tether_profiles(L0, Fp)[0][:, -1] - nodes[:, -1]) / h[:, None]
+            step = np.linalg.solve(J, -r[:, :, None])[:, :, 0]
+            # damp a step that would change a winch force by more than half of it
+            limit = 0.5 * np.linalg.norm(F_winch, axis=1)
+            scale = np.minimum(1.0, limit / np.maximum(np.linalg.norm(step, axis=1), 1e-300))
+            active = (err > st.position_tolerance)[:, None]
+            F_winch = np.where(active, F_winch + scale[:, None] * step, F_winch)
+        raise StaticsError(f"tether tops did not reach the CP (Block D4): {np.max(err):.3g} m off "
+                           f"after Eq. 3.12 and Newton")
 
+    newton_d4: list = []  # non-empty once Eq. 3.12 has failed to settle in this solve
     leash_nodes, F_leash, leash_tens = leash_profile(np.array([0.0, 0.0, leash.length]))
     F_payload = _body_forces(model, cp, 0)
     inner_total = 0
@@ -294,10 +447,13 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
             r = R - EA * (d.T @ (dL / (L0 * (L0 + dL))))
             J = -EA * d.T * (1.0 / (L0 + dL) ** 2)[None, :]
             return r, J
-        try:
-            dL, _, _ = newton(block_f, np.zeros(3), tol=1e-9)
-        except NewtonFailure as exc:
-            raise StaticsError(f"length adjustment (Block F) failed: {exc}") from None
+        if solver == "newton":
+            try:
+                dL, _, _ = newton(block_f, np.zeros(3), tol=1e-9)
+            except NewtonFailure as exc:
+                raise StaticsError(f"length adjustment (Block F) failed: {exc}") from None
+        else:
+            dL = _block_f_optimize(R, d, L0, EA)
         L0 = L0 + dL
     else:
         raise StaticsError(f"CP force did not converge in {st.max_iterations} iterations "
@@ -319,4 +475,5 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None) -> Equilibriu
         winch_tensions=np.linalg.norm(F_winch, axis=1),
         top_tensions=np.linalg.norm(F_cp, axis=1),
         leash_tension=float(np.linalg.norm(F_leash)),
-        details={"inner_iterations": inner_total, "no_wind_newton_iterations": it_b})
+        details={"inner_iterations": inner_total, "no_wind_iterations": it_b,
+                 "block_solver": solver, "no_wind_objective": None if solver == "newton" else objective})

@@ -1,0 +1,86 @@
+"""The redundant six-tether system's statics (thesis Section 4.2): Blocks B and F as constrained
+optimisations (Section 4.2.5), Fig. 4.4's statics/dynamics match and Table 4.2's findings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import TABLE_3_3
+
+from lar_sim import scenario as scenario_mod
+from lar_sim import statics
+from lar_sim.errors import ScenarioError
+from lar_sim.physics.model import build
+from lar_sim.tools.validate import open_loop_drift
+
+
+@pytest.fixture(scope="module")
+def six():
+    return build(scenario_mod.load("six_redundant"))
+
+
+def solve(model, za, az, objective=2):
+    return statics.fitzsimmons(model, statics.desired_cp(500.0, za, az), objective=objective)
+
+
+def test_six_tether_scenario_is_table_4_1():
+    scn = scenario_mod.load("six_redundant")
+    assert scn.n_tethers == 6 and scn.tethers.winch_azimuth_deg == (0, 60, 120, 180, 240, 300)
+    assert set(scn.tethers.winch_radius) == {635.0} and scn.tether.diameter == 0.0142
+    with pytest.raises(ScenarioError, match="newton solves the determinate 3-tether system"):
+        scn.with_overrides(**{"statics.block_solver": "newton"})
+
+
+def test_the_optimiser_solves_the_three_tether_case_as_newton_does(model):
+    """Section 4.2.5: the optimiser also solves the determinate case; it finds the same
+    equilibrium as the square Newton solve (lengths to 1e-9 m, tensions to 1e-6 N)."""
+    for za, az in TABLE_3_3:
+        cp = statics.desired_cp(500.0, za, az)
+        a = statics.fitzsimmons(model, cp, solver="newton")
+        b = statics.fitzsimmons(model, cp, solver="optimize")
+        assert a.iterations == b.iterations
+        np.testing.assert_allclose(b.tether_lengths(model), a.tether_lengths(model), atol=1e-9)
+        np.testing.assert_allclose(b.winch_tensions, a.winch_tensions, atol=1e-6)
+
+
+@pytest.mark.parametrize("za,az", TABLE_3_3)
+def test_fig_4_4_the_dynamics_started_from_the_statics_stay_put(six, za, az):
+    """Fig. 4.4: from the six-tether statics the CP drifted up to 1.1 mm in and 2.1 mm out of
+    the focal plane in the thesis; from the refined equilibrium here, under 0.1 mm over 20 s
+    (Table 3.3 cases). The Fitzsimmons answer balances the CP within Eq. 3.13's relaxed 5 N."""
+    fz = solve(six, za, az)
+    assert fz.residual_force <= six.scenario.statics.relaxed_force_tolerance
+    eq = statics.refine(six, fz)
+    assert eq.residual_force <= 1e-6
+    assert np.all(eq.segment_tension > 0)
+    inp, out = open_loop_drift(six, eq, 20.0)
+    assert inp <= 1e-4 and out <= 1e-4
+
+
+def test_table_4_2_case_1_every_objective_gives_the_same_tensions_and_t1_squared_another(six):
+    """Section 4.2.8 on case 1 (zenith 0): objectives 1-4 of Table 4.2 give the same tensions
+    (to 1 N); the asymmetric objective 5 (T_1^2) gives another equilibrium (tether 1's tension
+    several kN lower) that holds too: started from it, the CP drifts under 1.5 mm over 20 s
+    (the midpoint-lumping mismatch of Fig. 4.4, as from objective 2), and its refinement is
+    force-free — the six-tether statics has no unique answer."""
+    tensions = [solve(six, 0.0, 0.0, k).top_tensions for k in (1, 2, 3, 4)]
+    for t in tensions[1:]:
+        np.testing.assert_allclose(t, tensions[0], atol=1.0)
+    five = solve(six, 0.0, 0.0, 5)
+    assert tensions[1][0] - five.top_tensions[0] > 5e3
+    assert max(open_loop_drift(six, five, 20.0)) <= 1.5e-3
+    refined = statics.refine(six, five)
+    assert refined.residual_force <= 1e-6 and tensions[1][0] - refined.top_tensions[0] > 5e3
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("za,az", TABLE_3_3[1:])
+def test_table_4_2_objective_2_gives_the_most_even_tensions(six, za, az):
+    """Section 4.2.8: of Table 4.2's objectives 1-4, objective 2 (sum T^2, Eq. 4.7) gives the
+    most even top tensions (the smallest coefficient of variation) in cases 2 and 3."""
+    cv = {}
+    for k in (1, 2, 3, 4):
+        T = solve(six, za, az, k).top_tensions
+        cv[k] = float(T.std() / T.mean())
+    print(f"zenith {za}, azimuth {az}: coefficient of variation by objective {cv}")
+    assert min(cv, key=cv.get) == 2
