@@ -84,3 +84,32 @@ def test_table_4_2_objective_2_gives_the_most_even_tensions(six, za, az):
         cv[k] = float(T.std() / T.mean())
     print(f"zenith {za}, azimuth {az}: coefficient of variation by objective {cv}")
     assert min(cv, key=cv.get) == 2
+
+
+def test_six_tethers_keep_the_cp_when_one_is_cut(tmp_path):
+    """The thesis' future work: the redundant system loses tether 1 (the upwind one, the most
+    loaded) at t = 30 s in turbulence, controlled. The CP swings by metres at most and is back
+    within 0.1 m over the last 30 s of a 90 s run; the five others carry the load (tethers 2 and
+    6, beside the cut one, take most of it). The three-tether system loses its CP
+    (test_bodies.py::test_tether_cut_mid_run)."""
+    from lar_sim.io import mcap_log
+    from lar_sim.tools.run import simulate
+
+    scn = scenario_mod.load("six_redundant").with_overrides(**{
+        "wind.turbulence.enabled": True, "events.cut_tether": 1, "events.cut_time": 30.0})
+    log = tmp_path / "cut.mcap"
+    simulate(scn, 90.0, out=log, progress=False)
+    late_error, before, after = [], [], []
+    for topic, _, t_ns, m in mcap_log.read_messages(log, topics=["/lar/cp_error",
+                                                                  "/lar/winches/state"]):
+        t = t_ns * 1e-9
+        if topic == "/lar/cp_error" and t >= 60.0:
+            late_error.append(np.linalg.norm([m.vector.x, m.vector.y, m.vector.z]))
+        elif topic == "/lar/winches/state":
+            cut = t > 30.005  # the cut applies to the period that starts at 30 s, after its sample
+            (after if cut else before).append(np.array(m.effort))
+            assert m.name[0].endswith("/failed") == cut
+    assert max(late_error) <= 0.1
+    before, after = np.mean(before[-100:], axis=0), np.mean(after[-500:], axis=0)
+    assert after[0] == 0.0 and np.all(after[1:] > 1e3)
+    assert after[1] > 1.3 * before[1] and after[5] > 1.3 * before[5]
