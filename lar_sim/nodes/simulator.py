@@ -2,12 +2,10 @@
 
 ``ros2 run lar_sim simulator --ros-args --params-file config/triple_sphere.yaml [-p clock:=lockstep]``
 
-Clock modes (parameter ``clock``):
+Clock modes (parameter ``clock``; the pacing itself is lar_sim.simulation.scheduler):
 - ``realtime``: one control period per (period / real_time_factor) of wall time; a late tick
-  catches up and counts a deadline miss. A tick computes at most ``max_catchup`` periods: when
-  the machine cannot keep pace, the simulated clock slips behind the wall clock (the reported
-  real-time factor drops below 1 and the slipped periods are counted on /diagnostics) instead
-  of the catch-up growing without bound and starving the command subscriptions.
+  catches up and counts a deadline miss, at most ``max_catchup`` periods per tick (beyond, the
+  simulated clock slips; the slipped periods are counted on /diagnostics).
 - ``fast``: as fast as it computes.
 - ``lockstep``: after publishing period k the simulator waits for one command from every
   controller before it advances; a controller silent for ``lockstep_timeout`` wall seconds is
@@ -48,6 +46,7 @@ from lar_sim.nodes.common import (
 )
 from lar_sim.physics.model import build
 from lar_sim.simulation.repointing import Schedule, aim
+from lar_sim.simulation.scheduler import LockstepGate, RealtimePacer
 from lar_sim.simulation.stepping import Simulation
 
 OWN = {"clock": "realtime", "real_time_factor": 1.0, "stop_time": 0.0, "lockstep_timeout": 2.0,
@@ -90,12 +89,9 @@ class SimulatorNode(Node):
         self.emitter = StateEmitter(self.model, self.sim.period, self.publish)
         self.reasons: list[str] = []
         self.k = 0
-        self.deadline_misses = 0
-        self.slipped = 0  # realtime periods given up when the machine could not keep pace
+        self.pacer = RealtimePacer(self.sim.period, self.rtf_target, self.max_catchup)
+        self.gate = LockstepGate(n, self.lockstep_timeout)
         self.wall0 = None
-        self.pending: dict[int, float] = {}
-        self.active = set(range(n))  # controllers waited for in lockstep
-        self.wait_start = None
         self.done = False
         self.get_logger().info(
             f"{self.scn.name}: clock {self.mode}, step {1e3 * self.sim.dt:.3f} ms, "
@@ -131,11 +127,8 @@ class SimulatorNode(Node):
         if reason:
             self.reasons.append(reason)
             self.get_logger().warn(f"rejected: {reason}")
-        if self.mode == "lockstep" and self.wait_start is not None:
-            self.pending[i] = value
-            self.active.add(i)
-            if self.active <= set(self.pending):
-                self.step_lockstep()
+        if self.mode == "lockstep" and self.gate.answer(i):
+            self.step_lockstep()
 
     # -- stepping ----------------------------------------------------------------------------
     def emit_state(self):
@@ -146,7 +139,7 @@ class SimulatorNode(Node):
             wall = time.perf_counter() - (self.wall0 or time.perf_counter())
             rtf = meas.t / wall if wall > 0 else 0.0
             status = status_list(meas, rtf, self.sim.data.winch.rejected, self.reasons,
-                                 self.deadline_misses, self.slipped)
+                                 self.pacer.deadline_misses, self.pacer.slipped)
         self.emitter.emit(meas, self.k, final=self.finished(), status=status)
 
     def finished(self) -> bool:
@@ -178,16 +171,10 @@ class SimulatorNode(Node):
         now = time.perf_counter()
         if self.wall0 is None:
             self.wall0 = now
+            self.pacer.start(now)
             self.emit_state()
             return
-        due = int((now - self.wall0) * self.rtf_target / self.sim.period) - self.slipped
-        behind = due - self.k
-        if behind > 1:
-            self.deadline_misses += behind - 1
-        if behind > self.max_catchup:
-            self.slipped += behind - self.max_catchup
-            behind = self.max_catchup
-        for _ in range(max(1, behind)):
+        for _ in range(self.pacer.due(now, self.k)):
             self.advance()
             self.emit_state()
             if self.finished():
@@ -218,36 +205,33 @@ class SimulatorNode(Node):
             if ready:
                 self._started = True
                 self.wall0 = now
-                self.wait_start = now
+                self.gate.open(now)
                 self.emit_state()
                 if not self.expect_commands:
                     self.create_timer(0.0, self.tick_fast, clock=steady_clock())
-                    self.wait_start = None
+                    self.gate.close()
             return
-        if self.wait_start is not None and now - self.wait_start > self.lockstep_timeout:
-            missing = self.active - set(self.pending)
-            if missing:
-                self.get_logger().warn(
-                    f"lockstep: no command from tether(s) {sorted(i + 1 for i in missing)} in "
-                    f"{self.lockstep_timeout} s; going on without them (their winches hold)")
-                self.active -= missing
-                self.step_lockstep()
+        missing = self.gate.overdue(now)
+        if missing:
+            self.get_logger().warn(
+                f"lockstep: no command from tether(s) {sorted(i + 1 for i in missing)} in "
+                f"{self.lockstep_timeout} s; going on without them (their winches hold)")
+            self.step_lockstep()
 
     def step_lockstep(self):
-        self.pending.clear()
-        self.wait_start = None
+        self.gate.close()
         self.advance()
         self.emit_state()
         if self.finished():
             self.stop()
             return
-        self.wait_start = time.perf_counter()
-        if not self.active:
-            self.wait_start = None
+        self.gate.open(time.perf_counter())
+        if not self.gate.active:
+            self.gate.close()
             self.create_timer(0.0, self._step_without_controllers, clock=steady_clock())
 
     def _step_without_controllers(self):
-        if not self.done and not self.active:
+        if not self.done and not self.gate.active:
             self.step_lockstep()
 
 
