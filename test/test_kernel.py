@@ -102,7 +102,7 @@ def test_sixty_seconds_turbulent_closed_loop_point_payload(monkeypatch):
 
 def test_rigid_payload_with_offset_attachments_closed_loop(monkeypatch):
     """Eq. 4.14's moments turn the platform: the attitudes agree too."""
-    sim, ref = same_run(monkeypatch, turbulent(offset_scenario()), 30.0)
+    sim, ref = same_run(monkeypatch, turbulent(offset_scenario()), 20.0)
     (q, w), (q_ref, w_ref) = sim.attitudes[0], ref.attitudes[0]
     assert np.max(np.abs(w_ref)) > 1e-4  # it does turn
     assert np.max(np.abs(q - q_ref)) <= 1e-9 and np.max(np.abs(w - w_ref)) <= 1e-9

@@ -3,8 +3,11 @@
 ``lar_sim.physics.dynamics`` stays the readable reference: the lumped-mass right-hand side of
 thesis Section 4.1 as a few dense products with the model's incidence maps. At 30 nodes numpy's
 per-call overhead is most of its cost (about 45 us per right-hand side, a real-time factor near
-6), so this module does the same arithmetic in compiled loops over the non-zeros of those maps
-(kept as CSR arrays built from the model's own matrices, so the topology has one source), for:
+6), so this module does the same arithmetic in compiled loops, segment by segment: the gather
+(segment vectors, midpoints) and the scatter (tensions and half-segment loads onto the ends)
+by each segment's end nodes, which ``pack`` checks to be exactly the model's ``gather``,
+``scatter_*`` and ``mass_incidence`` matrices (one source for the topology); the rigid bodies'
+attachment maps as CSR arrays of the model's own. What it computes:
 
 * the tension and Eq. 4.3 damping of every segment (zero when slack or cut: the ``alive`` mask),
   its weight and cross-flow drag, the bodies' weight, buoyancy and drag (Eqs. 4.1, 4.2, 4.4);
@@ -18,8 +21,9 @@ per-call overhead is most of its cost (about 45 us per right-hand side, a real-t
 * the ground clamp of a cut tether's nodes, and the winch plan (``Winches.plan``'s arithmetic).
 
 The operations follow the numpy reference's order, so a right-hand side agrees to round-off
-(the reference's BLAS products may sum in another order, a few ulps) and trajectories to far
-below a micrometre (test/test_kernel.py).
+(the reference's BLAS products and numpy's vectorised power may round differently, a few
+ulps) and 60 s closed-loop trajectories to below a nanometre (test/test_kernel.py). The cost
+left is mostly the two pow calls per point (air density, Eq. 3.17 profile) of each evaluation.
 
 The JIT cache must work for a read-only installed package: unless NUMBA_CACHE_DIR is set, it is
 set here, before numba is imported, to ``$XDG_CACHE_HOME/lar_sim/numba`` (``~/.cache/...``).
@@ -59,6 +63,29 @@ else:
     UNAVAILABLE_REASON = ""
     if not numba.config.CACHE_DIR:  # numba was imported before this module set the variable
         numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+    from numba.core import cgutils, types as nbtypes
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def _borrowed(typingctx, tup):
+        """The tuple with each array member a borrowed view (no reference count). Why: every
+        array a compiled function binds costs an atomic increment and decrement of its count;
+        in the right-hand side, evaluated 40 times a period, those were half its time. The
+        caller keeps the owning arrays alive for as long as the views are used."""
+        def codegen(context, builder, sig, args):
+            out = cgutils.get_null_value(context.get_value_type(tup))
+            for i, ty in enumerate(tup.types):
+                item = builder.extract_value(args[0], i)
+                if isinstance(ty, nbtypes.Array):
+                    src = context.make_array(ty)(context, builder, value=item)
+                    dst = context.make_array(ty)(context, builder)
+                    context.populate_array(dst, data=src.data, shape=src.shape,
+                                           strides=src.strides, itemsize=src.itemsize,
+                                           meminfo=None)
+                    item = dst._getvalue()
+                out = builder.insert_value(out, item, i)
+            return out
+        return tup(tup), codegen
 
 
 def _jit(fn=None, inline: bool = False):
@@ -126,9 +153,10 @@ def _quat_matrix(y, o, R):
 
 
 @_jit(inline=True)
-def _gather(p, y, with_velocity, G, Gv, R, r, rv):
-    """Segment vectors, midpoints and body positions (and velocities) with the rigid bodies'
-    attachment offsets (dynamics._gathered); R, r, rv of each body filled on the way."""
+def _gather(p, y, with_velocity, P, U, G, Gv, R, r, rv):
+    """Segment vectors, midpoints and body positions (and velocities: zero without
+    ``with_velocity``) with the rigid bodies' attachment offsets (dynamics._gathered); P, U
+    (the extended nodes' positions, velocities) and R, r, rv of each body filled on the way."""
     _att_body = p.att_body
     _att_pts = p.att_pts
     _ag_ptr = p.ag_ptr
@@ -141,27 +169,30 @@ def _gather(p, y, with_velocity, G, Gv, R, r, rv):
     nf = p.n_free
     n3 = 3 * nf
     ns = seg_a.size
-    # model.gather's rows, each a difference or a mean of two ends (the winch ends fixed):
-    # the same sums the reference's products make, without their zeros
+    # the extended nodes (free, then the fixed winches: model.extended), then model.gather's
+    # rows, each a difference or a mean of two ends: the sums the reference's products make
+    # without their zeros
+    for i in range(nf):
+        for c in range(3):
+            P[i, c] = y[3 * i + c]
+            U[i, c] = y[n3 + 3 * i + c] if with_velocity else 0.0
+    for i in range(win.shape[0]):
+        for c in range(3):
+            P[nf + i, c] = win[i, c]
+            U[nf + i, c] = 0.0
     for s in range(ns):
         a = seg_a[s]
         b = seg_b[s]
         for c in range(3):
-            xa = y[3 * a + c] if a < nf else win[a - nf, c]
-            xb = y[3 * b + c] if b < nf else win[b - nf, c]
-            G[s, c] = xb - xa
-            G[ns + s, c] = 0.5 * xa + 0.5 * xb
-            if with_velocity:
-                va = y[n3 + 3 * a + c] if a < nf else 0.0
-                vb = y[n3 + 3 * b + c] if b < nf else 0.0
-                Gv[s, c] = vb - va
-                Gv[ns + s, c] = 0.5 * va + 0.5 * vb
+            G[s, c] = P[b, c] - P[a, c]
+            G[ns + s, c] = 0.5 * P[a, c] + 0.5 * P[b, c]
+            Gv[s, c] = U[b, c] - U[a, c]
+            Gv[ns + s, c] = 0.5 * U[a, c] + 0.5 * U[b, c]
     for j in range(body_nodes.size):
         n = body_nodes[j]
         for c in range(3):
-            G[2 * ns + j, c] = y[3 * n + c]
-            if with_velocity:
-                Gv[2 * ns + j, c] = y[n3 + 3 * n + c]
+            G[2 * ns + j, c] = P[n, c]
+            Gv[2 * ns + j, c] = U[n, c]
     nb = p.J.shape[0]
     if nb == 0:
         return
@@ -187,12 +218,11 @@ def _gather(p, y, with_velocity, G, Gv, R, r, rv):
             rv[a, 2] = W0 * r[a, 1] - W1 * r[a, 0]
     # G += attach_gather @ r (the reference adds body by body: the same sums for one body)
     _csr_rows(_ag_ptr, _ag_idx, _ag_val, r, G, True)
-    if with_velocity:
-        _csr_rows(_ag_ptr, _ag_idx, _ag_val, rv, Gv, True)
+    _csr_rows(_ag_ptr, _ag_idx, _ag_val, rv, Gv, True)
 
 
 @_jit(inline=True)
-def _inv_masses(p, y, l0, G, Gv, R, r, rv, out):
+def _inv_masses(p, y, l0, w, out):
     """1 / (mass + added mass) of every free node (dynamics.node_masses, Eqs. 4.1, 4.2, 4.4)."""
     _mu = p.mu
     _ca = p.ca
@@ -201,7 +231,8 @@ def _inv_masses(p, y, l0, G, Gv, R, r, rv, out):
     _body_mass = p.body_mass
     _body_added_volume = p.body_added_volume
     ns = p.EA.size
-    _gather(p, y, False, G, Gv, R, r, rv)
+    _gather(p, y, False, w.P, w.U, w.G, w.Gv, w.R, w.r, w.rv)
+    G = w.G
     seg_mass = np.empty(ns)
     for s in range(ns):
         rho = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, G[ns + s, 2])
@@ -241,7 +272,7 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
     G, Gv, R, r, rv = w.G, w.Gv, w.R, w.r, w.rv
     tangent, length, f_int, load, tension = w.tangent, w.length, w.f_int, w.load, w.tension
     F, F2, fa, fa2 = w.F, w.F2, w.f_att, w.f_att2
-    _gather(p, y, True, G, Gv, R, r, rv)
+    _gather(p, y, True, w.P, w.U, G, Gv, R, r, rv)
     for s in range(ns):
         dx0 = G[s, 0]
         dx1 = G[s, 1]
@@ -271,54 +302,49 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
         gi = int(x)
         gw = x - gi
     npt = G.shape[0] - ns
-    for e in range(npt):
+    rho, ua = w.rho, w.u
+    for e in range(npt):  # air density; air velocity relative to the point (Eq. 3.17 + gust)
         z = G[ns + e, 2]
-        rho = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
+        rho[e] = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
         hz = min(max(z, 0.0), p.wind_zg)
         sp = p.wind_speed * (hz * (1.0 / p.wind_zg)) ** p.wind_exp
-        u0 = sp * _wind_dir[0]
-        u1 = sp * _wind_dir[1]
-        u2 = sp * _wind_dir[2]
-        if p.has_gusts:
-            u0 = u0 + (_gusts[gi, e, 0] + gw * (_gusts[gi + 1, e, 0] - _gusts[gi, e, 0]))
-            u1 = u1 + (_gusts[gi, e, 1] + gw * (_gusts[gi + 1, e, 1] - _gusts[gi, e, 1]))
-            u2 = u2 + (_gusts[gi, e, 2] + gw * (_gusts[gi + 1, e, 2] - _gusts[gi, e, 2]))
-        u0 = u0 - Gv[ns + e, 0]
-        u1 = u1 - Gv[ns + e, 1]
-        u2 = u2 - Gv[ns + e, 2]
-        coef = _drag_coef[e] * rho
-        if e < ns:  # cross-flow drag: the component normal to the segment
-            un = u0 * tangent[e, 0] + u1 * tangent[e, 1] + u2 * tangent[e, 2]
-            u0 = u0 - un * tangent[e, 0]
-            u1 = u1 - un * tangent[e, 1]
-            u2 = u2 - un * tangent[e, 2]
-            coef = coef * length[e]
-        c = coef * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        for c in range(3):
+            u = sp * _wind_dir[c]
+            if p.has_gusts:
+                u = u + (_gusts[gi, e, c] + gw * (_gusts[gi + 1, e, c] - _gusts[gi, e, c]))
+            ua[e, c] = u - Gv[ns + e, c]
+    for e in range(ns):  # segments: cross-flow drag (the component normal to it), weight
+        un = ua[e, 0] * tangent[e, 0] + ua[e, 1] * tangent[e, 1] + ua[e, 2] * tangent[e, 2]
+        u0 = ua[e, 0] - un * tangent[e, 0]
+        u1 = ua[e, 1] - un * tangent[e, 1]
+        u2 = ua[e, 2] - un * tangent[e, 2]
+        c = _drag_coef[e] * rho[e] * length[e] * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         load[e, 0] = c * u0
         load[e, 1] = c * u1
-        load[e, 2] = c * u2
-        if e < ns:
-            load[e, 2] -= _seg_weight[e] * l0[e]
-        else:
-            j = e - ns
-            load[e, 2] += _buoy_per_rho[j] * rho - _body_weight[j]
+        load[e, 2] = c * u2 - _seg_weight[e] * l0[e]
+    for e in range(ns, npt):  # bodies: drag, buoyancy, weight
+        u0 = ua[e, 0]
+        u1 = ua[e, 1]
+        u2 = ua[e, 2]
+        c = _drag_coef[e] * rho[e] * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        load[e, 0] = c * u0
+        load[e, 1] = c * u1
+        load[e, 2] = c * u2 + (_buoy_per_rho[e - ns] * rho[e] - _body_weight[e - ns])
     # model.scatter_tension (+T on the lower end, -T on the upper) and model.scatter_load
     # (half of each segment's load to each end, then the bodies'), segment by segment
     seg_a = p.seg_a
     seg_b = p.seg_b
     body_nodes = p.body_nodes
-    F[:, :] = 0.0
+    F[:, :] = 0.0  # extended: the winches' rows are discarded
     F2[:, :] = 0.0
     for s in range(ns):
         a = seg_a[s]
         b = seg_b[s]
         for c in range(3):
-            if a < nf:
-                F[a, c] += tension[s, c]
-                F2[a, c] += 0.5 * load[s, c]
-            if b < nf:
-                F[b, c] -= tension[s, c]
-                F2[b, c] += 0.5 * load[s, c]
+            F[a, c] += tension[s, c]
+            F2[a, c] += 0.5 * load[s, c]
+            F[b, c] -= tension[s, c]
+            F2[b, c] += 0.5 * load[s, c]
     for j in range(body_nodes.size):
         for c in range(3):
             F2[body_nodes[j], c] += load[ns + j, c]
@@ -382,18 +408,23 @@ def _stage_l0(l0_step, rate, t, ts, out):
 
 
 @_jit
-def _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, use_alive, ground_nodes,
+def _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, failed, tether_nodes,
             ground, w):
     """One control period (Simulation.advance after the winch plan): ``steps`` RK4 steps of h
-    from t0 with the reel rates v on the lowermost segments, node masses frozen at the start.
-    Returns (y, l0 at the period's end)."""
+    from t0 with the reel rates v on the lowermost segments, node masses frozen at the start;
+    the cut (``failed``) tethers' internal nodes held at or above their ``ground``. Returns
+    (y, l0 at the period's end, whether y is finite)."""
+    use_alive = False
+    for s in range(alive.size):
+        if alive[s] != 1.0:
+            use_alive = True
     ns = p.EA.size
     n = y0.size
     rate = np.zeros(ns)
     for i in range(lower.size):
         rate[lower[i]] = v[i]
     inv_mass = np.empty(p.n_free)
-    _inv_masses(p, y0, l0_start, w.G, w.Gv, w.R, w.r, w.rv, inv_mass)
+    _inv_masses(p, y0, l0_start, w, inv_mass)
     y = y0.copy()
     ys = np.empty(n)
     l0_step = np.empty(ns)
@@ -402,40 +433,51 @@ def _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, use_alive, g
     base = 6 * p.n_free
     n3 = 3 * p.n_free
     K = np.empty((4, n))
+    # borrowed views for the loop (see _borrowed); the owners above are used after it
+    yb, ysb, Kb, l0b, l0sb, rateb, imb, aliveb = _borrowed(
+        (y, ys, K, l0, l0_step, rate, inv_mass, alive))
     for k in range(steps):
         ts = t0 + k * h
         for s in range(ns):
-            l0_step[s] = l0_start[s] + rate[s] * (ts - t0)
+            l0sb[s] = l0_start[s] + rateb[s] * (ts - t0)
         th = ts + 0.5 * h
         for stage in range(4):  # rk4_step: one inlined right-hand side, four stages
             if stage == 0:
-                ys[:] = y
+                ysb[:] = yb
                 tk = ts
             else:
                 hk = h if stage == 3 else 0.5 * h
                 tk = ts + h if stage == 3 else th
                 for i in range(n):
-                    ys[i] = y[i] + hk * K[stage - 1, i]
-            _stage_l0(l0_step, rate, tk, ts, l0)
-            _rhs(p, tk, ys, l0, inv_mass, alive, use_alive, w, K[stage])
+                    ysb[i] = yb[i] + hk * Kb[stage - 1, i]
+            _stage_l0(l0sb, rateb, tk, ts, l0b)
+            _rhs(p, tk, ysb, l0b, imb, aliveb, use_alive, w, Kb[stage])
         for i in range(n):
-            y[i] = y[i] + (h / 6.0) * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+            yb[i] = yb[i] + (h / 6.0) * (Kb[0, i] + 2.0 * Kb[1, i] + 2.0 * Kb[2, i] + Kb[3, i])
         for b in range(nb):  # dynamics.normalize
             o = base + 7 * b
-            nq = math.sqrt(y[o] * y[o] + y[o + 1] * y[o + 1] + y[o + 2] * y[o + 2]
-                           + y[o + 3] * y[o + 3])
+            nq = math.sqrt(yb[o] * yb[o] + yb[o + 1] * yb[o + 1] + yb[o + 2] * yb[o + 2]
+                           + yb[o + 3] * yb[o + 3])
             for j in range(4):
-                y[o + j] = y[o + j] / nq
-        for j in range(ground_nodes.size):  # Simulation._ground: a cut tether's nodes
-            g = ground_nodes[j]
-            if y[3 * g + 2] < ground[j]:
-                y[3 * g + 2] = ground[j]
-                for j in range(3):
-                    y[n3 + 3 * g + j] = 0.0
+                yb[o + j] = yb[o + j] / nq
+        for i in range(failed.size):  # Simulation._ground: a cut tether's internal nodes
+            if not failed[i]:
+                continue
+            for j in range(1, tether_nodes.shape[1] - 1):
+                g = tether_nodes[i, j]
+                if yb[3 * g + 2] < ground[i]:
+                    yb[3 * g + 2] = ground[i]
+                    for c in range(3):
+                        yb[n3 + 3 * g + c] = 0.0
     l0_end = np.empty(ns)
     for s in range(ns):
         l0_end[s] = l0_start[s] + rate[s] * period
-    return y, l0_end
+    ys[0] = K[0, 0] + l0[0] + l0_step[0] + inv_mass[0] + alive[0]  # the owners live to here
+    finite = True
+    for i in range(n):
+        if not math.isfinite(y[i]):
+            finite = False
+    return y, l0_end, finite
 
 
 @_jit
@@ -492,26 +534,47 @@ def _new_work(p):
     nf = p.n_free
     nb = p.J.shape[0]
     k = p.att_body.size
-    return Work(np.empty((2 * ns + 2, 3)), np.empty((2 * ns + 2, 3)), np.empty((nb, 3, 3)),
-                np.empty((k, 3)), np.empty((k, 3)), np.empty((ns, 3)), np.empty(ns),
-                np.empty(ns), np.empty((ns + 2, 3)), np.empty((ns, 3)), np.empty((nf, 3)),
-                np.empty((nf, 3)), np.empty((k, 3)), np.empty((k, 3)))
+    ne = nf + p.winches.shape[0]
+    return Work(np.empty((ne, 3)), np.empty((ne, 3)), np.empty((2 * ns + 2, 3)),
+                np.empty((2 * ns + 2, 3)), np.empty((nb, 3, 3)), np.empty((k, 3)),
+                np.empty((k, 3)), np.empty((ns, 3)), np.empty(ns), np.empty(ns),
+                np.empty((ns + 2, 3)), np.empty((ns, 3)), np.empty((ne, 3)), np.empty((ne, 3)),
+                np.empty((k, 3)), np.empty((k, 3)), np.empty(ns + 2), np.empty((ns + 2, 3)))
+
+
+@_jit
+def _rhs_once(pt, t, y, l0, inv_mass, alive, use_alive):
+    """One right-hand side (for comparison with the reference)."""
+    p = Packed(*pt)
+    dy = np.empty(y.size)
+    _rhs(p, t, y, l0, inv_mass, alive, use_alive, _new_work(p), dy)
+    return dy
+
+
+@_jit
+def _inv_masses_once(pt, y, l0):
+    p = Packed(*pt)
+    out = np.empty(p.n_free)
+    _inv_masses(p, y, l0, _new_work(p), out)
+    return out
 
 
 @_jit
 def _advance(pt, y0, l0_start, lower, total, target, rate, last_command_time, holding,
              failed, t0, expect_commands, timeout, max_acceleration, max_rate, period, h, steps,
-             alive, use_alive, ground_nodes, ground):
+             alive, tether_nodes, ground):
     """The winch plan, then the period's RK4 steps: one compiled call per control period.
     The model comes as a plain tuple (numba's dispatcher types that in C; a named tuple of
     arrays costs some 20 us per call to type), the scratch arrays are allocated here."""
-    p = Packed(*pt)
-    w = _new_work(p)
+    p = _borrowed(Packed(*pt))  # pt, the caller's, owns the arrays
+    owner = _new_work(p)
+    w = _borrowed(owner)
     target, holding, v = _plan(total, target, rate, last_command_time, holding, failed, t0,
                                expect_commands, timeout, max_acceleration, period, max_rate)
-    y, l0 = _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, use_alive,
-                    ground_nodes, ground, w)
-    return y, l0, target, holding, v
+    y, l0, finite = _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, failed,
+                            tether_nodes, ground, w)
+    owner.G[0, 0] = 0.0  # a use after the views': the scratch arrays live until here
+    return y, l0, finite, target, holding, v
 
 
 # -- packing a model ------------------------------------------------------------------------
@@ -526,8 +589,8 @@ Packed = namedtuple("Packed", [
     "att_body", "att_pts", "ag_ptr", "ag_idx", "ag_val", "at_ptr", "at_idx", "at_val",
     "al_ptr", "al_idx", "al_val", "J", "J_inv"])
 
-Work = namedtuple("Work", ["G", "Gv", "R", "r", "rv", "tangent", "length", "f_int", "load",
-                           "tension", "F", "F2", "f_att", "f_att2"])
+Work = namedtuple("Work", ["P", "U", "G", "Gv", "R", "r", "rv", "tangent", "length", "f_int",
+                           "load", "tension", "F", "F2", "f_att", "f_att2", "rho", "u"])
 
 
 def _csr(M: np.ndarray):
@@ -624,74 +687,51 @@ def pack(model, wind) -> Packed:
         J=f(J), J_inv=f(J_inv))
 
 
-def workspace(model) -> Work:
-    """Scratch arrays of one right-hand side (allocated once per Simulation)."""
-    ns, nf = model.n_segments, model.n_free
-    k = sum(len(rn.body.attachments) for rn in model.rigid)
-    z = np.zeros
-    return Work(G=z((2 * ns + 2, 3)), Gv=z((2 * ns + 2, 3)), R=z((len(model.rigid), 3, 3)),
-                r=z((k, 3)), rv=z((k, 3)), tangent=z((ns, 3)), length=z(ns), f_int=z(ns),
-                load=z((ns + 2, 3)), tension=z((ns, 3)), F=z((nf, 3)), F2=z((nf, 3)),
-                f_att=z((k, 3)), f_att2=z((k, 3)))
-
-
 class PeriodKernel:
     """The compiled period of one Simulation's model and wind (see the module docstring)."""
 
     def __init__(self, model, wind):
         self.model = model
         self.packed = pack(model, wind)
-        self.work = workspace(model)
         self.lower = np.ascontiguousarray(model.lowermost(), dtype=np.int64)
         self.tether_segments = np.ascontiguousarray(model.tether_segments, dtype=np.int64)
-        self._no_nodes = np.zeros(0, np.int64)
-        self._no_heights = np.zeros(0)
+        self.tether_nodes = np.ascontiguousarray(model.tether_nodes, dtype=np.int64)
+        self._ground_of = self._ground = None
         self.pt = tuple(self.packed)
 
     def rhs(self, t: float, y: np.ndarray, l0: np.ndarray, inv_mass: np.ndarray,
             alive: np.ndarray | None = None) -> np.ndarray:
         """One right-hand side evaluation (dynamics.rhs with StepInputs(l0, 0, t, inv_mass,
         alive)): for comparison with the reference."""
-        dy = np.empty(y.size)
-        use = alive is not None
         a = np.ones(self.model.n_segments) if alive is None else np.asarray(alive, float)
-        _rhs(self.packed, float(t), np.ascontiguousarray(y, float),
-             np.ascontiguousarray(l0, float), np.ascontiguousarray(np.ravel(inv_mass), float),
-             a, use, self.work, dy)
-        return dy
+        return _rhs_once(self.pt, float(t), np.ascontiguousarray(y, float),
+                         np.ascontiguousarray(l0, float),
+                         np.ascontiguousarray(np.ravel(inv_mass), float), a, alive is not None)
 
     def inv_masses(self, y: np.ndarray, l0: np.ndarray) -> np.ndarray:
-        out = np.empty(self.model.n_free)
-        w = self.work
-        _inv_masses(self.packed, np.ascontiguousarray(y, float), np.ascontiguousarray(l0, float),
-                    w.G, w.Gv, w.R, w.r, w.rv, out)
-        return out
+        """1 / (mass + added mass) of every free node (dynamics.node_masses)."""
+        return _inv_masses_once(self.pt, np.ascontiguousarray(y, float),
+                                np.ascontiguousarray(l0, float))
 
     def needs_remesh(self, l0: np.ndarray, failed: np.ndarray, lo: float, hi: float) -> bool:
         return bool(_needs_remesh(l0, self.tether_segments, failed, lo, hi))
 
-    def ground_nodes(self, failed: np.ndarray, ground) -> tuple[np.ndarray, np.ndarray]:
-        """The free nodes of the cut tethers and the height each is clamped at (its tether's
-        ground, Simulation._ground; ``ground`` one height or one per tether)."""
-        if not failed.any():
-            return self._no_nodes, self._no_heights
-        heights = np.broadcast_to(np.asarray(ground, float), failed.shape)
-        cut = np.flatnonzero(failed)
-        nodes = [self.model.tether_nodes[i][1:-1] for i in cut]
-        return (np.concatenate(nodes).astype(np.int64),
-                np.concatenate([np.full(len(n), heights[i]) for n, i in zip(nodes, cut)]))
-
     def advance(self, d, winches, expect_commands: bool, h: float, steps: int, ground):
         """Plan the winches of ``d`` (a SimData; its WinchState updated as Winches.plan does)
-        and integrate one period: (y, l0) at its end, and the planned reel rates."""
+        and integrate one period: (y, l0) at its end and whether y is finite. ``ground``: the
+        height a cut tether's nodes are held at, one or one per tether."""
+        if ground is not self._ground_of:
+            self._ground_of = ground
+            self._ground = np.ascontiguousarray(
+                np.broadcast_to(np.asarray(ground, float), (self.model.n_tethers,)))
         s, cfg = d.winch, winches.cfg
-        y, l0, s.target, s.holding, s.rate = _advance(
+        y, l0, finite, s.target, s.holding, s.rate = _advance(
             self.pt, np.ascontiguousarray(d.y, float), np.ascontiguousarray(d.l0, float),
             self.lower, s.total, s.target, s.rate, s.last_command_time, s.holding, s.failed,
             float(d.t), bool(expect_commands), float(cfg.command_timeout),
             float(cfg.max_acceleration), float(cfg.max_rate), float(winches.period), float(h),
-            int(steps), d.alive, not d.alive.all(), *self.ground_nodes(s.failed, ground))
-        return y, l0
+            int(steps), d.alive, self.tether_nodes, self._ground)
+        return y, l0, finite
 
     def compile(self, d, winches, h: float, ground) -> float:
         """Compile (or load from the cache) the kernels for these argument types, on copies of

@@ -392,11 +392,12 @@ class Simulation:
         t0 = d.t
         if kern is None:
             y, l0 = self._period_numpy(expect_commands)
+            finite = bool(np.all(np.isfinite(y)))
         else:
-            y, l0 = kern.advance(d, self.winches, expect_commands, self.dt,
-                                 self.steps_per_period, self.ground)
+            y, l0, finite = kern.advance(d, self.winches, expect_commands, self.dt,
+                                         self.steps_per_period, self.ground)
         d.rhs_evaluations += 4 * self.steps_per_period
-        if not np.all(np.isfinite(y)):
+        if not finite:
             raise SimulationError(f"the dynamics diverged near t = {t0:.3f} s (non-finite state)")
         d.y = y
         self.winches.finish_period(d.winch)
