@@ -97,7 +97,7 @@ def node_parameters(node: Node, own: dict) -> tuple[dict, dict]:
             node.declare_parameter(name, default)
     tree: dict = {}
     mine = {}
-    for name, param in node._parameters.items():  # noqa: SLF001 - the declared set
+    for name, param in node.get_parameters_by_prefix("").items():  # every declared one
         if name in _ROS_BUILTIN:
             continue
         value = param.value
@@ -170,13 +170,16 @@ def check_domain_env() -> None:
         raise UsageError(f"ROS_DOMAIN_ID must be an integer 0..232, got {dom!r}")
 
 
-def start_node(argv, prog: str, description: str, make_node, **init_options):
-    """A node main's start-up: --help, rclpy.init, the node. A bad ROS argument or parameter
-    raises LarSimError (the main reports it with :func:`refuse`), rclpy shut down again."""
+def start_node(argv, prog: str, description: str, make_node, check_args: bool = True,
+               **init_options):
+    """A node main's start-up: --help (unless the main parsed its own arguments already:
+    ``check_args=False``), rclpy.init, the node. A bad ROS argument or parameter raises
+    LarSimError (the main reports it with :func:`refuse`), rclpy shut down again."""
     import rclpy
     from rclpy.impl.implementation_singleton import rclpy_implementation
 
-    check_help(argv, prog, description)
+    if check_args:
+        check_help(argv, prog, description)
     check_domain_env()
     try:
         rclpy.init(args=argv, **init_options)

@@ -19,10 +19,23 @@ import math
 import sys
 import time
 
+import rclpy
 import yaml
+from rclpy.node import Node
 
 from lar_sim.errors import LarSimError
 from lar_sim.io.mcap_log import open_reader
+from lar_sim.nodes.common import (
+    DISCOVERY_WAIT,
+    LATCHED_QOS,
+    STATE_QOS,
+    clock_sources,
+    message_class,
+    non_ros_args,
+    other_domain_hint,
+    refuse,
+    start_node,
+)
 
 
 def load(path, topics=None):
@@ -51,9 +64,50 @@ def load(path, topics=None):
     return channels, msgs
 
 
+class ReplayNode(Node):
+    """A publisher per logged channel (its recorded durability); refuses a second /clock."""
+
+    def __init__(self, channels: dict, clock_anyway: bool, discovery_wait: float):
+        super().__init__("replay")
+        if not clock_anyway and any(c[0] == "/clock" for c in channels.values()):
+            others = clock_sources(self, discovery_wait, simulators=False)
+            if others:
+                raise LarSimError(
+                    f"/clock is already published on ROS domain {self.context.get_domain_id()} "
+                    f"by {', '.join(others)}; a second clock source would make sim time jump. "
+                    f"Stop it, replay on another domain ({other_domain_hint(self)}), replay "
+                    f"without /clock (--no-clock), or publish it anyway (--clock-anyway)")
+        self.pubs = {cid: self.create_publisher(message_class(tn), topic,
+                                                LATCHED_QOS if latched else STATE_QOS)
+                     for cid, (topic, tn, latched) in channels.items()}
+
+    def wait_for_subscribers(self, wait: float) -> None:
+        """Let subscribers (a recorder, say) discover and match every publisher before the
+        first message, or give up after ``wait`` seconds."""
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and not all(p.get_subscription_count() > 0
+                                                      for p in self.pubs.values()):
+            rclpy.spin_once(self, timeout_sec=0.05)
+        time.sleep(0.2)
+
+    def play(self, msgs: list, rate: float) -> None:
+        """Publish (log_time, channel id, CDR bytes) in order, log time scaled by 1 / rate."""
+        self.get_logger().info(f"replaying {len(msgs)} messages at {rate}x")
+        if msgs:
+            t0_log = msgs[0][0]
+            t0 = time.perf_counter()
+            for log_time, cid, data in msgs:
+                delay = t0 + (log_time - t0_log) * 1e-9 / rate - time.perf_counter()
+                if delay > 0:
+                    time.sleep(delay)
+                self.pubs[cid].publish(bytes(data))
+            self.get_logger().info(f"replayed {len(msgs)} messages in "
+                                   f"{time.perf_counter() - t0:.3f} s")
+        time.sleep(0.5)
+
+
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    from lar_sim.nodes.common import DISCOVERY_WAIT, check_domain_env, non_ros_args
 
     ap = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[0])
     ap.add_argument("log", help="MCAP log written by lar_sim (or rosbag2)")
@@ -74,65 +128,20 @@ def main(argv=None):
             if not (math.isfinite(v) and (v > 0 if name == "rate" else v >= 0)):
                 raise LarSimError(f"--{name.replace('_', '-')} must be a finite number "
                                   f"{'> 0' if name == 'rate' else '>= 0'}, got {v}")
-        check_domain_env()
         channels, msgs = load(args.log, set(args.topics) if args.topics else None)
         if args.no_clock:
             channels = {cid: c for cid, c in channels.items() if c[0] != "/clock"}
             msgs = [m for m in msgs if m[1] in channels]
     except LarSimError as exc:
-        print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
-    import rclpy
-    from rclpy.node import Node
-
-    from lar_sim.nodes.common import (
-        LATCHED_QOS,
-        STATE_QOS,
-        clock_sources,
-        message_class,
-        other_domain_hint,
-    )
-
-    rclpy.init(args=argv)
-    node = Node("replay")
+        return refuse("replay", exc)
     try:
-        if not args.clock_anyway and any(c[0] == "/clock" for c in channels.values()):
-            others = clock_sources(node, args.discovery_wait, simulators=False)
-            if others:
-                raise LarSimError(
-                    f"/clock is already published on ROS domain {node.context.get_domain_id()} by "
-                    f"{', '.join(others)}; a second clock source would make sim time jump. Stop "
-                    f"it, replay on another domain ({other_domain_hint(node)}), replay without "
-                    f"/clock (--no-clock), or publish it anyway (--clock-anyway)")
-        pubs = {cid: node.create_publisher(message_class(tn), topic,
-                                           LATCHED_QOS if latched else STATE_QOS)
-                for cid, (topic, tn, latched) in channels.items()}
+        node = start_node(argv, "replay", "", check_args=False, make_node=lambda: ReplayNode(
+            channels, args.clock_anyway, args.discovery_wait))
     except LarSimError as exc:
-        node.destroy_node()
-        rclpy.try_shutdown()
-        print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
+        return refuse("replay", exc)
     try:
-        # Let subscribers (a recorder, say) discover and match every publisher before the first
-        # message, or give up after --wait seconds.
-        deadline = time.monotonic() + args.wait
-        while time.monotonic() < deadline and not all(p.get_subscription_count() > 0
-                                                      for p in pubs.values()):
-            rclpy.spin_once(node, timeout_sec=0.05)
-        time.sleep(0.2)
-        node.get_logger().info(f"replaying {len(msgs)} messages at {args.rate}x")
-        if msgs:
-            t0_log = msgs[0][0]
-            t0 = time.perf_counter()
-            for log_time, cid, data in msgs:
-                due = t0 + (log_time - t0_log) * 1e-9 / args.rate
-                delay = due - time.perf_counter()
-                if delay > 0:
-                    time.sleep(delay)
-                pubs[cid].publish(bytes(data))
-            node.get_logger().info(f"replayed {len(msgs)} messages in "
-                                   f"{time.perf_counter() - t0:.3f} s")
-        time.sleep(0.5)
+        node.wait_for_subscribers(args.wait)
+        node.play(msgs, args.rate)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
