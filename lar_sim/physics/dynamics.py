@@ -124,6 +124,16 @@ def node_masses(model: SystemModel, X: np.ndarray, l0: np.ndarray, attitude=()) 
     return m
 
 
+def body_loads(model: SystemModel, rho: np.ndarray, u_rel: np.ndarray) -> np.ndarray:
+    """External load on the payload and the aerostat (rows 0, 1; Eqs. 4.2, 4.1): drag with the
+    air velocity relative to each, buoyancy scaled with the local density, weight. The one
+    formula for both: the dynamics (``loads``) and the statics (lar_sim.statics.fitzsimmons)
+    call it."""
+    F = (model.drag_coef[model.n_segments:] * rho * np.sqrt((u_rel * u_rel) @ _ONES3))[:, None] * u_rel
+    F[:, 2] += model.body_buoyancy_per_rho * rho - model.body_weight
+    return F
+
+
 def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None):
     """Net force on every free node (n_free, 3), the internal force of every segment, and the
     body-frame moment about each rigid body's centre (Eq. 4.14: sum of r x T over its
@@ -148,11 +158,11 @@ def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None)
     # Cross-flow drag uses the component normal to the segment; bodies see all of it.
     us = u[:ns]
     us -= ((us * tangent) @ _ONES3)[:, None] * tangent
-    coef = model.drag_coef * rho
-    coef[:ns] *= length
-    load = (coef * np.sqrt((u * u) @ _ONES3))[:, None] * u
+    coef = model.drag_coef[:ns] * rho[:ns] * length
+    load = np.empty((ns + 2, 3))
+    load[:ns] = (coef * np.sqrt((us * us) @ _ONES3))[:, None] * us
     load[:ns, 2] -= model.segment_weight_per_l0 * l0  # segment weight (half per end in scatter)
-    load[ns:, 2] += model.body_buoyancy_per_rho * rho[ns:] - model.body_weight
+    load[ns:] = body_loads(model, rho[ns:], u[ns:])
     tension = f_int[:, None] * tangent
     F = model.scatter_tension @ tension + model.scatter_load @ load
     moments = []

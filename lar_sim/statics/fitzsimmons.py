@@ -22,6 +22,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from lar_sim.errors import StaticsError
+from lar_sim.physics.dynamics import body_loads
 from lar_sim.physics.geometry import check_pointing, desired_cp
 from lar_sim.physics.model import SystemModel
 from lar_sim.statics.equilibrium import Equilibrium
@@ -144,13 +145,11 @@ def _ddensity_dz(air, z):
 # --------------------------------------------------------------------------------------------
 
 def _body_forces(model: SystemModel, pos: np.ndarray, which: int) -> np.ndarray:
-    """Steady external force on the payload (which=0) or the aerostat (which=1) at rest."""
-    rho = float(model.air(pos[2]))
-    u = model.mean_wind.velocity(pos[None, :])[0]
-    F = 0.5 * rho * model.body_drag_area[which] * np.linalg.norm(u) * u
-    F[2] += (model.body_buoyancy[which] * rho / model.buoyancy_reference_density
-             - model.body_mass[which] * model.gravity)
-    return F
+    """Steady external force on the payload (which=0) or the aerostat (which=1) at rest in the
+    mean wind: the dynamics' body loads (dynamics.body_loads)."""
+    rho = model.air(np.array([pos[2], pos[2]]))
+    u = model.mean_wind.velocity(np.array([pos, pos]))
+    return body_loads(model, rho, u)[which]
 
 
 def _pointing(model: SystemModel, zenith_deg, azimuth_deg):
