@@ -774,10 +774,13 @@ def select(model, wind, requested: str | None = None) -> PeriodKernel | None:
                    f"integrates instead (several times slower; pip install numba)")
         return None
     why = supports(wind)
-    if why is not None:
-        _warn_once(f"lar_sim: {why}: the numpy reference right-hand side integrates instead")
-        return None
-    return PeriodKernel(model, wind)
+    if why is None:
+        try:
+            return PeriodKernel(model, wind)
+        except ValueError as exc:  # a model layout the kernel does not assume
+            why = str(exc)
+    _warn_once(f"lar_sim: {why}: the numpy reference right-hand side integrates instead")
+    return None
 
 
 def warm(scenario_name: str = "triple_sphere") -> dict:
