@@ -108,7 +108,8 @@ def test_a_point_payload_refuses_offsets_and_every_tether_list_has_one_value_per
     four = scn.with_overrides(**{"tethers.winch_azimuth_deg": [0.0, 90.0, 180.0, 270.0],
                                  "tethers.winch_radius": [1200.0] * 4,
                                  "tethers.winch_height": [0.0, 0.0, 5.0, 0.0],
-                                 "tethers.attachment": [0.0] * 12})
+                                 "tethers.attachment": [0.0] * 12,
+                                 "statics.block_solver": "optimize"})
     from lar_sim.physics.model import build as build_model
     m = build_model(four)
     assert m.n_tethers == 4 and m.n_free == 4 * 9 + 1 + 1 + 1

@@ -66,7 +66,10 @@ def check_cut_log(log, tmp_path, t_cut: float, period: float):
                 if s.name == "lar_sim/winch_2" and s.level == 2 and diag_error is None:
                     diag_error = t
                     assert "tether cut" in s.message
-    assert first_failed is not None and t_cut - 1e-9 <= first_failed <= t_cut + 0.02 + period
+    # the cut applies to the period starting at t_cut (after its sample); the first state
+    # recorded after it is at most two recording intervals (50 Hz) and a period later, the log
+    # time being the recorder's clock at receipt
+    assert first_failed is not None and t_cut < first_failed <= t_cut + 2 * 0.02 + period + 1e-9
     assert diag_error is not None and t_cut <= diag_error <= t_cut + 1.0 + period
     assert states_after > 10
     out = tmp_path / "report"

@@ -102,11 +102,13 @@ def child_pids(pid: int) -> dict[int, str]:
 
 def test_second_simulator_and_second_bringup_refused(procs, probe, tmp_path):
     """Where a bring-up runs, a second simulator and a second bring-up exit 2 naming the
-    running simulator and how to pick another domain; the first run completes untouched (one
-    command per tether and period, the full duration)."""
-    duration = 30  # lockstep runs near 1x under load: long enough to outlast both refusals
+    running simulator and how to pick another domain; the first run goes on untouched: stopped
+    by SIGINT afterwards (exit 130), its log holds one command per tether for every period but
+    perhaps the last (lockstep: nothing the refused processes did reached it). The first run is
+    a long one stopped by hand, since a lockstep run is faster than real time: a fixed duration
+    could end before the second bring-up looks."""
     log = tmp_path / "first.mcap"
-    first = procs.start(cli("bringup", "triple_sphere", "--duration", str(duration), "--out", str(log)),
+    first = procs.start(cli("bringup", "triple_sphere", "--duration", "3600", "--out", str(log)),
                         tmp_path / "first.log")
     assert wait_for(lambda: probe.count_publishers("/clock") > 0, 60), (tmp_path / "first.log").read_text()
     rc, text = run(procs, node_cmd("lar_sim.nodes.simulator", ROOT / "config" / "triple_sphere.yaml"),
@@ -115,17 +117,18 @@ def test_second_simulator_and_second_bringup_refused(procs, probe, tmp_path):
     assert "simulator: error: another simulator is already running" in text and "/simulator" in text
     assert "ROS_DOMAIN_ID=" in text and "Traceback" not in text
     rc, text = run(procs, cli("bringup", "triple_sphere", "--duration", "5"), tmp_path / "second.log")
-    assert first.poll() is None, "the first bring-up ended before the second was tried: lengthen it"
+    assert first.poll() is None, (tmp_path / "first.log").read_text()[-2000:]
     assert rc == 2, text
     assert "another simulator is already running" in text and "ROS_DOMAIN_ID=" in text
     assert "Traceback" not in text
-    assert first.wait(300) == 0, (tmp_path / "first.log").read_text()[-3000:]
+    assert procs.stop(first, timeout=60) == 130, (tmp_path / "first.log").read_text()[-3000:]
     counts: dict = {}
     for topic, _, _, _ in mcap_log.read_messages(log):
         counts[topic] = counts.get(topic, 0) + 1
-    periods = duration * 100 + 1
-    assert counts["/clock"] == periods
-    assert all(counts[f"/lar/tether_{i}/length_cmd"] == periods for i in (1, 2, 3)), counts
+    periods = counts["/clock"]
+    assert periods > 100
+    for i in (1, 2, 3):
+        assert periods - 1 <= counts[f"/lar/tether_{i}/length_cmd"] <= periods, counts
 
 
 # -- 2. replay and another clock ------------------------------------------------------------
