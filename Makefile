@@ -15,7 +15,8 @@ $(STAMP): setup.py requirements-ros.txt
 setup: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/lar-sim bringup triple_sphere --out run.mcap
+	$(BIN)/lar-sim bringup triple_sphere_gusts --out run.mcap
+	$(BIN)/lar-sim report run.mcap --out run_report
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test

@@ -8,6 +8,7 @@ import json
 import math
 import os
 import sys
+from pathlib import Path
 
 from lar_sim import scenario as scenario_mod
 from lar_sim.errors import LarSimError, UsageError
@@ -166,6 +167,15 @@ def cmd_report(args) -> int:
     s = write_report(args.log, args.out)
     print(f"report of {args.log} in {args.out}: max CP error {s['max_error_in_focal_plane']:.4f} m in "
           f"the focal plane, {s['max_error_out_of_focal_plane']:.4f} m out of it")
+    if s["after_ramp_from"] > 0 and math.isfinite(s["max_error_in_focal_plane_after_ramp"]):
+        print(f"  with the controller's full gains (from t = {s['after_ramp_from']:g} s): "
+              f"{s['max_error_in_focal_plane_after_ramp']:.4f} m in the plane, "
+              f"{s['max_error_out_of_focal_plane_after_ramp']:.4f} m out of it")
+    line = f"  tether tension {s['tension_min'] / 1e3:.1f} .. {s['tension_max'] / 1e3:.1f} kN"
+    if "winch_power_max" in s:
+        line += f", peak winch power {s['winch_power_max'] / 1e3:.1f} kW"
+    print(line)
+    print(f"  plots: {', '.join(sorted(p.name for p in Path(args.out).glob('*.png')))} in {args.out}")
     return 0
 
 

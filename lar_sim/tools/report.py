@@ -23,7 +23,7 @@ import numpy as np
 
 from lar_sim.errors import LogError, OutputError
 from lar_sim.io import messages as msgs
-from lar_sim.io.mcap_log import read_messages, read_metadata
+from lar_sim.io.mcap_log import open_reader, read_messages, read_metadata
 from lar_sim.io.outputs import check_output_dir, output_dir
 
 TYPES = dict([msgs.CP_ERROR, msgs.WINCH_STATE, msgs.AEROSTAT_POSE, msgs.WINCH_POWER,
@@ -79,7 +79,14 @@ def load_run(path) -> dict:
     if "winches_power" in data and data["winches_power"].shape[1] != 1 + n:
         raise LogError(f"'{path}': /lar/winches/power holds {data['winches_power'].shape[1] - 1} "
                        f"values, /lar/winches/state {n} tethers: not a lar_sim run")
-    meta = read_metadata(path).get("lar_sim", {})
+    meta = dict(read_metadata(path).get("lar_sim", {}))
+    if "control" not in meta:  # a graph run's recorder cannot know: the commands tell
+        f, reader = open_reader(path)
+        with f:
+            summary = reader.get_summary()
+        counts = summary.statistics.channel_message_counts if summary.statistics else {}
+        meta["control"] = str(any(ch.topic.endswith("/length_cmd") and counts.get(cid, 0) > 0
+                                  for cid, ch in summary.channels.items()))
     return {"data": data, "meta": meta, "failures": failures}
 
 
