@@ -70,8 +70,9 @@ else:
     def _borrowed(typingctx, tup):
         """The tuple with each array member a borrowed view (no reference count). Why: every
         array a compiled function binds costs an atomic increment and decrement of its count;
-        in the right-hand side, evaluated 40 times a period, those were half its time. The
-        caller keeps the owning arrays alive for as long as the views are used."""
+        in the right-hand side, evaluated 40 times a period, those atomics were the hottest
+        instructions (perf), and borrowing took the period from ~120 to ~100 us. The caller
+        keeps the owning arrays alive for as long as the views are used."""
         def codegen(context, builder, sig, args):
             out = cgutils.get_null_value(context.get_value_type(tup))
             for i, ty in enumerate(tup.types):
