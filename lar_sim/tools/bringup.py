@@ -84,9 +84,15 @@ def node_command(module: str, params_file: Path, *params: str) -> list[str]:
     return cmd
 
 
+SHIPPED_CONTROLLER = "lar_sim.nodes.winch_controller"
+
+
 def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, law: str = "",
          real_time_factor: float = 1.0, controllers: bool = True,
-         force: bool = False) -> list[tuple[str, list[str]]]:
+         force: bool = False, controller: str = SHIPPED_CONTROLLER) -> list[tuple[str, list[str]]]:
+    """The processes of a bring-up, in start order. ``controller``: the module run (python -m)
+    once per tether with ``tether:=i`` and the scenario as parameters (the shipped law's
+    ``mode`` and ``law`` go to it only)."""
     procs = []
     if out is not None:
         procs.append(("recorder", node_command("lar_sim.nodes.recorder", scenario_path,
@@ -97,10 +103,10 @@ def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, 
     mode = "reactive" if clock == "lockstep" else "timer"
     if controllers:
         for i in range(n_tethers):
-            extra = [f"law:={law}"] if law else []
+            extra = ([f"mode:={mode}"] + ([f"law:={law}"] if law else [])
+                     if controller == SHIPPED_CONTROLLER else [])
             procs.append((f"winch_controller_{i + 1}", node_command(
-                "lar_sim.nodes.winch_controller", scenario_path, f"tether:={i + 1}", f"mode:={mode}",
-                "use_sim_time:=true", *extra)))
+                controller, scenario_path, f"tether:={i + 1}", "use_sim_time:=true", *extra)))
     procs.append(("simulator", node_command(
         "lar_sim.nodes.simulator", scenario_path, f"clock:={clock}", f"stop_time:={float(duration)}",
         f"real_time_factor:={float(real_time_factor)}",
@@ -124,15 +130,34 @@ def stop_all(children: list[tuple[str, subprocess.Popen]]) -> None:
                 p.wait()
 
 
+def check_controller(module: str, law: str) -> None:
+    """UsageError unless ``module`` can be run with python -m (and no --law goes with it)."""
+    if module == SHIPPED_CONTROLLER:
+        return
+    if law:
+        raise UsageError(f"--law chooses the shipped controller's law; --controller {module} is "
+                         "another controller: give one of them")
+    # looked up as the child will run it: python -m, the working directory first on the path
+    probe = subprocess.run([sys.executable, "-c", "import importlib.util, sys\n"
+                            "try:\n    ok = importlib.util.find_spec(sys.argv[1]) is not None\n"
+                            "except (ImportError, ValueError):\n    ok = False\n"
+                            "sys.exit(0 if ok else 3)", module], capture_output=True)
+    if probe.returncode != 0:
+        raise UsageError(f"--controller: no module '{module}' (a dotted module name, e.g. "
+                         "examples.my_controller, importable from the working directory or "
+                         "PYTHONPATH)")
+
+
 def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "",
             real_time_factor: float = 1.0, quiet: bool = False, force: bool = False,
-            discovery_wait: float | None = None) -> int:
+            discovery_wait: float | None = None, controller: str = SHIPPED_CONTROLLER) -> int:
     """Run the node graph; 0 when the simulator finished its run, 1 when a process failed,
     130 when interrupted. Bad arguments raise LarSimError before anything starts."""
     path = scenario_mod.resolve_path(scenario).resolve()
     scn = scenario_mod.load(path)
     duration = scn.duration if duration is None else duration
     check_arguments(clock, duration, law, real_time_factor)
+    check_controller(controller, law)
     if out is not None:
         out = check_output_file(out, inputs=[path], force=force)
     check_domain_free(discovery_wait)
@@ -150,7 +175,7 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
     t0 = time.perf_counter()
     try:
         for name, cmd in plan(path, scn.n_tethers, clock, duration, out, law, real_time_factor,
-                              force=force):
+                              force=force, controller=controller):
             stdout = subprocess.DEVNULL if quiet else None
             children.append((name, subprocess.Popen(cmd, env=env, stdout=stdout,
                                                     stderr=subprocess.STDOUT if quiet else None)))

@@ -136,7 +136,8 @@ def cmd_bringup(args) -> int:
     from lar_sim.tools.bringup import bringup
 
     return bringup(args.scenario, args.duration, args.out, args.clock, law=args.law,
-                   real_time_factor=args.real_time_factor, force=args.force)
+                   real_time_factor=args.real_time_factor, force=args.force,
+                   controller=args.controller)
 
 
 def cmd_bench_realtime(args) -> int:
@@ -176,6 +177,14 @@ def cmd_report(args) -> int:
         line += f", peak winch power {s['winch_power_max'] / 1e3:.1f} kW"
     print(line)
     print(f"  plots: {', '.join(sorted(p.name for p in Path(args.out).glob('*.png')))} in {args.out}")
+    return 0
+
+
+def cmd_warm(args) -> int:
+    from lar_sim.simulation.kernel import warm
+
+    r = warm()
+    print(f"compiled the period kernel in {r['seconds']:.1f} s into {r['cache_dir']}")
     return 0
 
 
@@ -237,6 +246,10 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench)
 
+    s = sub.add_parser("warm", help="compile the period kernel into the user's JIT cache (once "
+                       "after installing; otherwise the first run compiles, ~15 s)")
+    s.set_defaults(func=cmd_warm)
+
     s = sub.add_parser("bringup", help="start the ROS 2 node graph (simulator, controllers, "
                        "statics server, recorder) without ros2 launch")
     s.add_argument("scenario")
@@ -244,6 +257,10 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="RUN.mcap", help="record the run")
     s.add_argument("--clock", default="lockstep", choices=["realtime", "fast", "lockstep"])
     s.add_argument("--law", default="", help="controller law (pid, scheduled); default: scenario")
+    s.add_argument("--controller", default="lar_sim.nodes.winch_controller", metavar="MODULE",
+                   help="run this module (python -m) as the controller of every tether, with "
+                        "tether:=i and the scenario as parameters (docs/write_a_controller.md; "
+                        "template: examples.my_controller)")
     s.add_argument("--real-time-factor", type=float, default=1.0)
     s.add_argument("--force", action="store_true",
                    help="overwrite --out even if it exists and is not an MCAP log")
