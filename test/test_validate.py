@@ -30,3 +30,14 @@ def test_report_writes_figures_and_table_4_4_columns(tmp_path):
     assert s["max_error_out_of_focal_plane"] == pytest.approx(res["max_error_out_of_focal_plane"], rel=0.05)
     assert json.loads((tmp_path / "rep" / "summary.json").read_text())["seed"] == "1"
     assert "| max_error_in_focal_plane |" in (tmp_path / "rep" / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("seeds,duration", [(0, 300.0), (3, 100.0), (3, float("nan"))])
+def test_the_six_tether_comparison_refuses_bad_arguments_before_any_run(seeds, duration, tmp_path):
+    """`lar-sim validate --six` needs a seed and a window of 30 s after the 120 s gain ramp."""
+    from lar_sim.errors import UsageError
+    from lar_sim.tools.validate import main_compare
+
+    with pytest.raises(UsageError, match="--seeds must be >= 1 and --duration >= 150 s"):
+        main_compare(seeds, duration, tmp_path / "out")
+    assert not (tmp_path / "out").exists()

@@ -189,8 +189,10 @@ def cmd_warm(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from lar_sim.tools.validate import main_validate
+    from lar_sim.tools.validate import main_compare, main_validate
 
+    if args.six:
+        return main_compare(args.seeds, args.duration, args.out)
     return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale,
                          args.exceedance_probability, args.zenith)
 
@@ -302,6 +304,8 @@ def parser() -> argparse.ArgumentParser:
                    "scenario's (a sensitivity run)")
     s.add_argument("--out", metavar="DIR", help="also write the table, every run's figures "
                    "(JSON) and the distribution over seeds (PNG) here")
+    s.add_argument("--six", action="store_true", help="instead: Table 4.4, the six-tether system "
+                   "beside the three-tether one on the same seeds (--seeds, --duration, --out)")
     s.set_defaults(func=cmd_validate)
 
     s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")

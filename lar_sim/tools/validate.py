@@ -75,24 +75,25 @@ def _check_zeniths(zeniths):
                             f"gives gains at 60 and 0 only")
 
 
-def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None = None):
-    """The default scenario with turbulence on, at a pointing and gains; ``turbulence`` overrides
-    keys of wind.turbulence (a sensitivity run)."""
+def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None = None,
+                   system: str = "triple_sphere"):
+    """A system's scenario (default the three-tether one) with turbulence on, at a pointing and
+    gains; ``turbulence`` overrides keys of wind.turbulence (a sensitivity run)."""
     extra = {f"wind.turbulence.{k}": v for k, v in (turbulence or {}).items()}
-    return scenario_mod.load("triple_sphere").with_overrides(**{
+    return scenario_mod.load(system).with_overrides(**{
         "wind.turbulence.enabled": True, "pointing.zenith_deg": zenith, **extra,
         "controller.kd": gains[0], "controller.kp": gains[1], "controller.ki": gains[2]})
 
 
 def _one(args):
-    zenith, gains, seed, control, duration, turbulence = args
+    zenith, gains, seed, control, duration, turbulence, *system = args
     import os
     import tempfile
 
     from lar_sim.tools.report import load_run, summarize_run
     from lar_sim.tools.run import simulate as sim_run
 
-    scn = turbulent_case(zenith, gains, turbulence)
+    scn = turbulent_case(zenith, gains, turbulence, *system)
     with tempfile.TemporaryDirectory() as d:
         path = os.path.join(d, "run.mcap")
         res = sim_run(scn, duration, control=control, out=path, seed=seed, progress=False)
@@ -205,6 +206,120 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     return rows
 
 
+# Table 4.4: the six-tethered system's max CP errors [m], (in plane, out of plane), by zenith
+TABLE_4_4 = {0.0: {"open": (0.26, 0.14), "ctrl": (0.02, 0.04)},
+             60.0: {"open": (0.09, 0.35), "ctrl": (0.02, 0.12)}}
+SYSTEMS = ("triple_sphere", "six_redundant")
+
+
+def compare_systems(seeds: int = 10, duration: float = 300.0, workers: int = 2,
+                    progress: bool = True, runs: list | None = None) -> list[Row]:
+    """Section 4.2.9 / Table 4.4: the six- and the three-tether system in turbulence, with the
+    same gains (the thesis': zenith 0 k_d 2 k_p 5 k_i 5, zenith 60 k_d 4 k_p 1 k_i 1) and the same
+    seeds, open and controlled; max CP errors after the gain ramp (the same window open and
+    controlled). Rows: the six-tether medians against Table 4.4 (within a factor of 2), and
+    six stiffer than three (its median error, in plane + out, below the three-tether one)."""
+    jobs = [(za, g, seed, c, duration, None, system) for za, g in THESIS_GAINS
+            for seed in range(1, seeds + 1) for c in (True, False) for system in SYSTEMS]
+    bar = Progress(len(jobs), "validate --six (turbulent runs)", enabled=progress, delay=0.0)
+    results = []
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        for k, r in enumerate(ex.map(_one, jobs)):
+            r.update({"zenith": jobs[k][0], "system": jobs[k][6]})
+            results.append(r)
+            if runs is not None:
+                runs.append(r)
+            bar.update(k + 1, f"{time.perf_counter() - t0:6.0f} s")
+    bar.close()
+    med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
+    keys = ("max_error_in_focal_plane_after_ramp", "max_error_out_of_focal_plane_after_ramp")
+    rows = []
+    for za in sorted(TABLE_4_4):
+        for mode, control in (("open", False), ("ctrl", True)):
+            pick = {sys_: [r for r in results if r["zenith"] == za and r["control"] == control
+                           and r["system"] == sys_] for sys_ in SYSTEMS}
+            six, three = pick["six_redundant"], pick["triple_sphere"]
+            for j, (key, where) in enumerate(zip(keys, ("in plane", "out of plane"))):
+                ref = TABLE_4_4[za][mode][j]
+                rows.append(Row(f"Table 4.4 six tethers {za:g}/0 {'controlled' if control else 'uncontrolled'}, "
+                                f"{where} (median of {seeds})", f"{ref:g} m", med(six, key),
+                                (ref / 2, ref * 2), "m"))
+            rows.append(Row(f"  three tethers, same seeds: in plane / out of plane, median [m]", "",
+                            f"{med(three, keys[0]):.3f} / {med(three, keys[1]):.3f}", None))
+            rows.append(Row(f"six stiffer than three, {za:g}/0 {mode}: six / three (in + out), median",
+                            "< 1", (med(six, keys[0]) + med(six, keys[1]))
+                            / (med(three, keys[0]) + med(three, keys[1])), (0.0, 1.0)))
+    return rows
+
+
+def plot_systems(runs: list, path) -> None:
+    """Max CP error per seed, three vs six tethers, open and controlled, beside Table 4.4."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), squeeze=False)
+    for ax, za in zip(axes[0], sorted(TABLE_4_4)):
+        data, labels, thesis = [], [], []
+        for mode, control in (("open", False), ("ctrl", True)):
+            for j, key in enumerate(("in_focal_plane", "out_of_focal_plane")):
+                for sys_ in SYSTEMS:
+                    rs = [r for r in runs if r["zenith"] == za and r["control"] == control
+                          and r["system"] == sys_]
+                    data.append([r[f"max_error_{key}_after_ramp"] for r in rs])
+                    labels.append(f"{mode} {'in' if j == 0 else 'out'}\n{'3' if sys_ == SYSTEMS[0] else '6'}")
+                    thesis.append(TABLE_4_4[za][mode][j] if sys_ == "six_redundant" else None)
+        ax.boxplot(data)
+        ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
+        for j, v in enumerate(thesis):
+            if v is not None:
+                ax.plot(j + 1, v, "r*", ms=11, label="Table 4.4 (six tethers)" if j == 1 else None)
+        ax.set_yscale("log")
+        ax.set_title(f"zenith {za:g}, azimuth 0: max CP error after the gain ramp, "
+                     f"{len(data[0])} seeds")
+        ax.set_ylabel("[m]")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_outputs(out, table: str, runs: list, names: tuple, plot) -> None:
+    """The table (text), every run's summary (JSON) and the plot (``plot(folder)``) in ``out``."""
+    import json
+    from pathlib import Path
+
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    (d / names[0]).write_text(table + "\n")
+    (d / names[1]).write_text(json.dumps(runs, indent=1, default=float))
+    plot(d)
+    print(f"table, runs and plot in {d}")
+
+
+def main_compare(seeds: int, duration: float, out=None) -> int:
+    """``lar-sim validate --six``: the table of compare_systems, its runs and plot in ``out``."""
+    c = turbulent_case().controller
+    t_ctrl = c.start_delay + c.gain_ramp_time
+    if seeds < 1 or not (math.isfinite(duration) and duration >= t_ctrl + MIN_WINDOW):
+        raise UsageError(f"--seeds must be >= 1 and --duration >= {t_ctrl + MIN_WINDOW:g} s, got "
+                         f"{seeds} and {duration}")
+    if out is not None:
+        from lar_sim.io.outputs import check_output_dir
+
+        out = check_output_dir(out)
+    runs: list = []
+    table = print_table(compare_systems(seeds, duration, runs=runs))
+    print(table)
+    if out is not None:
+        write_outputs(out, table, runs, ("compare_systems.txt", "compare_runs.json"),
+                      lambda d: plot_systems(runs, d / "three_vs_six.png"))
+    return 0
+
+
 def print_table(rows: list[Row]) -> str:
     out = [f"{'reproduction':<78} {'thesis':>10} {'ours':>10}  band         ok"]
     for r in rows:
@@ -283,15 +398,8 @@ def main_validate(quick: bool, seeds: int, duration: float, out=None,
                  f"turbulence)\n") + table
     print(table)
     if out is not None:
-        import json
-        from pathlib import Path
-
-        d = Path(out)
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "validate.txt").write_text(table + "\n")
-        (d / "runs.json").write_text(json.dumps(runs, indent=1, default=float))
-        plot_distribution(runs, d / "max_error_over_seeds.png")
-        print(f"table, runs and plot in {d}")
+        write_outputs(out, table, runs, ("validate.txt", "runs.json"),
+                      lambda d: plot_distribution(runs, d / "max_error_over_seeds.png"))
     bad = [r for r in rows if not r.ok]
     if bad:
         print(f"{len(bad)} reproduction(s) outside their band", file=sys.stderr)
