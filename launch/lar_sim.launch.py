@@ -1,4 +1,4 @@
-"""ros2 launch lar_sim lar_sim.launch.py [scenario:=PATH] [clock:=lockstep] [duration:=120] [out:=run.mcap] [law:=pid|scheduled] [force:=true]
+"""ros2 launch lar_sim lar_sim.launch.py [scenario:=PATH] [clock:=lockstep] [duration:=120] [out:=run.mcap] [law:=pid|scheduled] [controller:=MODULE] [force:=true]
 
 The same processes as `lar-sim bringup`: recorder (if out is set), statics server, one winch
 controller per tether of the scenario and the simulator; the launch ends when any of them exits.
@@ -6,13 +6,23 @@ controller per tether of the scenario and the simulator; the launch ends when an
 Launch arguments are data: an OpaqueFunction reads them as strings, checks them as bring-up
 does (clock, duration, law; out with the output rules, never over the scenario) and passes
 them to the nodes only as parameter values, so nothing given on the command line is evaluated.
+``controller`` (a dotted module name, checked as such and importable, as `lar-sim bringup
+--controller`) runs that module with ``python -m`` per tether instead of the shipped controller
+(docs/write_a_controller.md).
 """
 
 import os
+import sys
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    ExecuteProcess,
+    OpaqueFunction,
+    RegisterEventHandler,
+)
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
@@ -20,12 +30,12 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 from lar_sim import scenario as scenario_mod
-from lar_sim.tools.bringup import check_arguments
+from lar_sim.tools.bringup import check_arguments, check_controller
 from lar_sim.errors import UsageError
 from lar_sim.io.outputs import check_output_file
 
 ARGUMENTS = {"scenario": "", "clock": "lockstep", "duration": "0.0", "out": "", "law": "",
-             "force": "false"}  # "" scenario: the installed triple_sphere.yaml
+             "controller": "", "force": "false"}  # "" scenario: the installed triple_sphere.yaml
 
 
 def nodes(context, *args, **kwargs):
@@ -44,6 +54,8 @@ def nodes(context, *args, **kwargs):
         raise UsageError(f"force must be true or false, got {arg['force']!r}")
     force = arg["force"] == "true"
     check_arguments(arg["clock"], duration, arg["law"], until_stopped=True)
+    if arg["controller"]:
+        check_controller(arg["controller"], arg["law"])
     out = str(check_output_file(arg["out"], inputs=[scenario], force=force, what="out")) if arg["out"] else ""
     mode = "reactive" if arg["clock"] == "lockstep" else "timer"
     actions = []
@@ -55,6 +67,12 @@ def nodes(context, *args, **kwargs):
                         parameters=[scenario, {"use_sim_time": True}]))
     law = {"law": arg["law"]} if arg["law"] else {}
     for i in range(1, scn.n_tethers + 1):
+        if arg["controller"]:  # the user's module: its own process, the scenario as parameters
+            actions.append(ExecuteProcess(
+                cmd=[sys.executable, "-m", arg["controller"], "--ros-args", "--params-file",
+                     scenario, "-p", f"tether:={i}", "-p", "use_sim_time:=true"],
+                name=f"winch_controller_{i}", output="screen"))
+            continue
         actions.append(Node(package="lar_sim", executable="winch_controller",
                             name=f"winch_controller_{i}",
                             parameters=[scenario, {"tether": i, "mode": mode, "use_sim_time": True,
@@ -64,7 +82,7 @@ def nodes(context, *args, **kwargs):
                                                "wait_for_recorder": bool(out)}]))
     # Supervision as in bring-up: the first process to exit (the simulator at the end of its
     # run, or any other that failed) ends the launch.
-    for node in list(actions):
+    for node in list(actions):  # Node and ExecuteProcess actions alike
         actions.append(RegisterEventHandler(OnProcessExit(
             target_action=node, on_exit=[EmitEvent(event=Shutdown(reason="a lar_sim process exited"))])))
     return actions

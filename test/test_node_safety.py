@@ -350,7 +350,8 @@ def _launch_module(monkeypatch):
 
     stubs = {"launch": {"LaunchDescription": kind("LaunchDescription")},
              "launch.actions": {k: kind(k) for k in ("DeclareLaunchArgument", "EmitEvent",
-                                                     "OpaqueFunction", "RegisterEventHandler")},
+                                                     "ExecuteProcess", "OpaqueFunction",
+                                                     "RegisterEventHandler")},
              "launch.event_handlers": {"OnProcessExit": kind("OnProcessExit")},
              "launch.events": {"Shutdown": kind("Shutdown")},
              "launch.substitutions": {"LaunchConfiguration": LaunchConfiguration},
@@ -411,3 +412,15 @@ def test_launch_arguments_are_data(monkeypatch, tmp_path):
         actions(duration="__import__('os')")
     with pytest.raises(OutputError, match="is an input of this run"):
         actions(out=str(ROOT / "config" / "triple_sphere.yaml"))
+    # controller:= a module of the user's, run per tether with python -m; names only, checked
+    monkeypatch.chdir(ROOT)
+    got = actions(controller="examples.my_controller")
+    procs = [a for a in got if type(a).__name__ == "ExecuteProcess"]
+    assert [p.kwargs["name"] for p in procs] == [f"winch_controller_{i}" for i in range(1, n_tethers + 1)]
+    assert procs[1].kwargs["cmd"][1:3] == ["-m", "examples.my_controller"]
+    assert "tether:=2" in procs[1].kwargs["cmd"]
+    assert sum(type(a).__name__ == "RegisterEventHandler" for a in got) == len(procs) + 2
+    with pytest.raises(UsageError, match="must be a dotted module name"):
+        actions(controller="os; import os; os.system('touch x')")
+    with pytest.raises(UsageError, match="no module 'nowhere.nothing'"):
+        actions(controller="nowhere.nothing")

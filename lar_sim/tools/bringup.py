@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -137,6 +138,9 @@ def check_controller(module: str, law: str) -> None:
     if law:
         raise UsageError(f"--law chooses the shipped controller's law; --controller {module} is "
                          "another controller: give one of them")
+    if not re.fullmatch(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*", module):
+        raise UsageError(f"--controller must be a dotted module name (e.g. examples.my_controller), "
+                         f"got {module!r}")
     # looked up as the child will run it: python -m, the working directory first on the path
     probe = subprocess.run([sys.executable, "-c", "import importlib.util, sys\n"
                             "try:\n    ok = importlib.util.find_spec(sys.argv[1]) is not None\n"
