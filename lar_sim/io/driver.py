@@ -31,10 +31,7 @@ class StateEmitter:
             for topic, type_name, m in msgs.state_messages(meas, self.names):
                 self.emit_fn(topic, type_name, meas.t, m)
         if k % self.marker_every == 0:
-            scn = self.model.scenario
-            self.emit_fn(*msgs.MARKERS, meas.t, msgs.markers(
-                meas.t, meas.node_positions, self.model.tether_nodes, self.model.leash_nodes,
-                scn.aerostat.diameter, scn.payload.diameter))
+            self.emit_fn(*msgs.MARKERS, meas.t, msgs.markers(meas.t, meas, self.model))
         if k % self.diag_every == 0 and status is not None:
             self.emit_fn(*msgs.DIAGNOSTICS, meas.t, msgs.diagnostic_array(meas.t, status))
 

@@ -98,25 +98,56 @@ _COLORS = {"tether": (0.9, 0.6, 0.1, 1.0), "leash": (0.3, 0.7, 1.0, 1.0),
            "aerostat": (0.85, 0.85, 0.9, 0.6), "payload": (1.0, 0.2, 0.2, 1.0)}
 
 
-def _marker(t, ns, mid, mtype, scale, color, points=None, position=(0, 0, 0)):
-    r, g, b, a = color
+def _rgba(c) -> dict:
+    return {"r": float(c[0]), "g": float(c[1]), "b": float(c[2]), "a": float(c[3])}
+
+
+def _marker(t, ns, mid, mtype, scale, color, points=None, position=(0, 0, 0), colors=None):
     return {"header": header(t), "ns": ns, "id": mid, "type": mtype, "action": 0,
             "pose": {"position": vec(position), "orientation": {"w": 1.0}},
-            "scale": vec(scale), "color": {"r": r, "g": g, "b": b, "a": a},
+            "scale": vec(scale), "color": _rgba(color),
             "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False,
-            "points": [vec(p) for p in (points if points is not None else [])]}
+            "points": [vec(p) for p in (points if points is not None else [])],
+            "colors": [_rgba(c) for c in (colors if colors is not None else [])]}
 
 
-def markers(t: float, node_positions: np.ndarray, tether_nodes, leash_nodes,
-            aerostat_diameter: float, payload_diameter: float) -> dict:
-    """Tethers and leash as line strips, the aerostat and payload as spheres (RViz/Foxglove)."""
-    ms = [_marker(t, "tethers", i, 4, (1.0, 0, 0), _COLORS["tether"], node_positions[idx])
-          for i, idx in enumerate(tether_nodes)]
-    ms.append(_marker(t, "leash", 0, 4, (1.0, 0, 0), _COLORS["leash"], node_positions[leash_nodes]))
-    ms.append(_marker(t, "aerostat", 0, 2, (aerostat_diameter,) * 3, _COLORS["aerostat"],
-                      position=node_positions[leash_nodes[-1]]))
-    ms.append(_marker(t, "payload", 0, 2, (payload_diameter,) * 3, _COLORS["payload"],
-                      position=node_positions[leash_nodes[0]]))
+def tension_colour(fraction: float) -> tuple:
+    """Green (no load) through yellow to red (the allowed tension, ``statics.max_strain``);
+    grey where the cable is slack or cut."""
+    if fraction <= 0.0:
+        return (0.5, 0.5, 0.5, 1.0)
+    f = min(1.0, fraction)
+    return (min(1.0, 2 * f), min(1.0, 2 * (1 - f)), 0.0, 1.0)
+
+
+def markers(t: float, meas, model) -> dict:
+    """/lar/markers (frame ``world``, RViz/Foxglove): each tether and the leash as a line strip
+    through its nodes, each vertex coloured by the tension of the segment below it against the
+    allowed one (``statics.max_strain`` x EA); the aerostat and the payload as spheres to scale;
+    the desired CP as a small white sphere; the winches as cubes (red when failed)."""
+    scn = model.scenario
+    P = meas.node_positions
+    limit = scn.statics.max_strain * np.where(model.seg_cable >= 0, scn.tether.axial_stiffness,
+                                              scn.leash.axial_stiffness)
+    frac = meas.segment_tensions / limit
+
+    def strip(ns, mid, nodes, segs):
+        cols = [tension_colour(frac[segs[0]])] + [tension_colour(frac[k]) for k in segs]
+        return _marker(t, ns, mid, 4, (1.0, 0, 0), _COLORS["tether" if ns == "tethers" else "leash"],
+                       P[nodes], colors=cols)
+
+    ms = [strip("tethers", i, model.tether_nodes[i], model.tether_segments[i])
+          for i in range(model.n_tethers)]
+    ms.append(strip("leash", 0, model.leash_nodes, model.leash_segments))
+    ms.append(_marker(t, "aerostat", 0, 2, (scn.aerostat.diameter,) * 3, _COLORS["aerostat"],
+                      position=P[model.leash_nodes[-1]]))
+    ms.append(_marker(t, "payload", 0, 2, (scn.payload.diameter,) * 3, _COLORS["payload"],
+                      position=P[model.leash_nodes[0]]))
+    ms.append(_marker(t, "setpoint", 0, 2, (2.0, 2.0, 2.0), (1.0, 1.0, 1.0, 0.8),
+                      position=meas.cp_desired))
+    ms.append(_marker(t, "winches", 0, 6, (15.0, 15.0, 15.0), (0.3, 0.3, 0.3, 1.0), model.winches,
+                      colors=[(0.9, 0.1, 0.1, 1.0) if f else (0.3, 0.3, 0.3, 1.0)
+                              for f in meas.failed]))
     return {"markers": ms}
 
 

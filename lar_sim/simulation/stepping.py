@@ -165,6 +165,8 @@ class Measurement:
     node_positions: np.ndarray  # (n_ext, 3)
     payload_attitude: np.ndarray  # unit quaternion (w, x, y, z), identity for a point payload
     failed: np.ndarray  # (n_t,) bool: the tether is cut, its winch stopped
+    segment_tensions: np.ndarray  # (n_seg,) tension + Eq. 4.3 damping of every segment [N]
+    cp_desired: np.ndarray  # the CP setpoint the error is measured against
 
 
 class Simulation:
@@ -284,7 +286,8 @@ class Simulation:
             cp_error=cp_error(X[m.payload], d.cp_desired, d.basis),
             winch_power=-winch_t * w.rate, holding=w.holding.copy(),
             slack_segments=int(np.sum((length <= d.l0) & (d.alive > 0))),
-            node_positions=m.extended(X), payload_attitude=q, failed=w.failed.copy())
+            node_positions=m.extended(X), payload_attitude=q, failed=w.failed.copy(),
+            segment_tensions=f, cp_desired=d.cp_desired.copy())
 
     # -- events --------------------------------------------------------------------------------
     def apply_events(self) -> None:
