@@ -69,6 +69,7 @@ def test_lockstep_bringup_equals_headless(procs, tmp_path):
     assert len(a) == duration * 50 + 1 and set(a) == set(b)
     diff = max(max(abs(a[k].vector.x - b[k].vector.x), abs(a[k].vector.y - b[k].vector.y),
                    abs(a[k].vector.z - b[k].vector.z)) for k in a)
+    print(f"lockstep bring-up vs headless, {duration} s turbulent: max CP error difference {diff:.3e} m")
     assert diff <= 1e-9
     # The controllers did act: lengths moved by centimetres at least.
     ws = series(log, "/lar/winches/state")
