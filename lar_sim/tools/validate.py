@@ -102,6 +102,24 @@ def _one(args):
     return res
 
 
+def run_jobs(jobs: list, label: str, workers: int, progress: bool, runs: list | None) -> list:
+    """Every turbulent run of ``jobs`` (``_one``'s arguments) on a process pool, with a progress
+    bar; each summary gets its zenith and system, and goes to ``runs`` too when given."""
+    bar = Progress(len(jobs), label, enabled=progress, delay=0.0)
+    results = []
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=workers) as ex:
+        for k, r in enumerate(ex.map(_one, jobs)):
+            r.update({"zenith": jobs[k][0], "system": jobs[k][6] if len(jobs[k]) > 6
+                      else "triple_sphere"})
+            results.append(r)
+            if runs is not None:
+                runs.append(r)
+            bar.update(k + 1, f"{time.perf_counter() - t0:6.0f} s")
+    bar.close()
+    return results
+
+
 def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, workers: int = 2,
              progress: bool = True, runs: list | None = None,
              turbulence: dict | None = None, zeniths=None) -> list[Row]:
@@ -148,17 +166,7 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     if zeniths:
         cases = [(za, g) for za, g in THESIS_GAINS if za in zeniths]
     jobs = [(za, g, s, c, dur, turbulence) for za, g in cases for s in range(1, n + 1) for c in (True, False)]
-    bar = Progress(len(jobs), "validate (turbulent runs)", enabled=progress, delay=0.0)
-    results = []
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        for k, r in enumerate(ex.map(_one, jobs)):
-            r["zenith"] = jobs[k][0]
-            results.append(r)
-            if runs is not None:
-                runs.append(r)
-            bar.update(k + 1, f"{time.perf_counter() - t0:6.0f} s")
-    bar.close()
+    results = run_jobs(jobs, "validate (turbulent runs)", workers, progress, runs)
     ctrl = [r for r in results if r["control"] and r["zenith"] == 60.0]
     unc = [r for r in results if not r["control"] and r["zenith"] == 60.0]
     key_in = "max_error_in_focal_plane_after_ramp" if not quick else "max_error_in_focal_plane"
@@ -221,17 +229,7 @@ def compare_systems(seeds: int = 10, duration: float = 300.0, workers: int = 2,
     six stiffer than three (its median error, in plane + out, below the three-tether one)."""
     jobs = [(za, g, seed, c, duration, None, system) for za, g in THESIS_GAINS
             for seed in range(1, seeds + 1) for c in (True, False) for system in SYSTEMS]
-    bar = Progress(len(jobs), "validate --six (turbulent runs)", enabled=progress, delay=0.0)
-    results = []
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        for k, r in enumerate(ex.map(_one, jobs)):
-            r.update({"zenith": jobs[k][0], "system": jobs[k][6]})
-            results.append(r)
-            if runs is not None:
-                runs.append(r)
-            bar.update(k + 1, f"{time.perf_counter() - t0:6.0f} s")
-    bar.close()
+    results = run_jobs(jobs, "validate --six (turbulent runs)", workers, progress, runs)
     med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
     keys = ("max_error_in_focal_plane_after_ramp", "max_error_out_of_focal_plane_after_ramp")
     rows = []
