@@ -16,9 +16,9 @@ from lar_sim.physics.turbulence import wind_for
 from lar_sim.simulation.stepping import Simulation
 
 
-def closed_loop(scn, duration: float, seed: int = 3):
-    """Turbulent closed-loop run (Eq. 4.6 per winch, lockstep as the nodes run it): the payload
-    trajectory, one row per control period, and the final Simulation."""
+def turbulent_sim(scn, duration: float, seed: int):
+    """A Simulation from the scenario's equilibrium in its gusts, and an Eq. 4.6 controller per
+    winch (as the nodes run them)."""
     model = build(scn)
     eq = statics.equilibrium(model)
     sim = Simulation(model, eq, wind=wind_for(model, eq.positions, duration, seed))
@@ -28,6 +28,13 @@ def closed_loop(scn, duration: float, seed: int = 3):
     ctrls = [make_controller(scn.controller.law, model.winches, i, lengths[i], gains,
                              scn.controller.period, sim.cp_desired, limits)
              for i in range(model.n_tethers)]
+    return model, sim, ctrls
+
+
+def closed_loop(scn, duration: float, seed: int = 3):
+    """Turbulent closed-loop run (lockstep as the nodes run it): the payload trajectory, one row
+    per control period, and the final Simulation."""
+    _, sim, ctrls = turbulent_sim(scn, duration, seed)
     path = []
     for _ in range(int(round(duration / sim.period))):
         meas = sim.measure()
@@ -128,14 +135,7 @@ def test_tether_cut_mid_run(turbulent, end):
     event is recorded once."""
     scn = turbulent.with_overrides(**{"events.cut_tether": 2, "events.cut_time": 20.0,
                                       "events.cut_end": end})
-    model = build(scn)
-    eq = statics.equilibrium(model)
-    sim = Simulation(model, eq, wind=wind_for(model, eq.positions, 40.0, 5))
-    gains = GainSchedule.from_scenario(scn.controller)
-    lengths = model.tether_lengths(eq.l0)
-    ctrls = [make_controller("pid", model.winches, i, lengths[i], gains, sim.period,
-                             sim.cp_desired, (scn.winch.min_length, scn.winch.max_length))
-             for i in range(3)]
+    model, sim, ctrls = turbulent_sim(scn, 40.0, 5)
     before = after = None
     length_at_cut = None
     late_top = np.zeros(3)
