@@ -268,3 +268,60 @@ def refuse_second_simulator(node: Node, wait: float) -> None:
             f"{', '.join(others)} (named 'simulator' or publishing /clock). Two would fight over "
             f"/clock and the winch commands: stop it, or start this one on another domain "
             f"(0..232), e.g. {other_domain_hint(node)} in its environment")
+
+
+def clock_ns(data: bytes) -> int | None:
+    """The time [ns] in a serialized rosgraph_msgs/Clock (CDR, little-endian), or None when the
+    bytes are too short to hold one."""
+    if len(data) < 12:
+        return None
+    return (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
+            + int.from_bytes(data[8:12], "little"))
+
+
+def check_prefixes(value) -> tuple[str, ...]:
+    """A node's ``prefixes`` parameter (topics to follow) as a tuple; UsageError unless it is a
+    non-empty list of names starting with '/'."""
+    if (not isinstance(value, list) or not value
+            or not all(isinstance(x, str) and x.startswith("/") for x in value)):
+        raise UsageError(f"parameter 'prefixes' must be a list of topic prefixes such as "
+                         f"['/lar', '/clock'], got {value!r}")
+    return tuple(value)
+
+
+class RawTopics:
+    """Raw (CDR bytes as published) subscriptions to every topic under ``prefixes`` as it
+    appears, each with a durability that matches its publishers (so latched topics are caught).
+
+    ``on_topic(topic, type_name, latched)`` is called once per topic before its first message,
+    ``on_message(topic, data)`` per message. A topic whose type is not installed is logged and
+    left out. Call :meth:`discover` periodically (the graph changes while it runs)."""
+
+    def __init__(self, node: Node, prefixes: tuple[str, ...], on_topic, on_message):
+        self.node, self.prefixes = node, tuple(prefixes)
+        self.on_topic, self.on_message = on_topic, on_message
+        self.subs: dict = {}
+
+    def discover(self) -> None:
+        node = self.node
+        for topic, types in node.get_topic_names_and_types():
+            if topic in self.subs or not topic.startswith(self.prefixes) or not types:
+                continue
+            infos = node.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                         else DurabilityPolicy.VOLATILE))
+            type_name = types[0]
+            try:
+                cls = message_class(type_name)
+            except LarSimError as exc:
+                node.get_logger().warn(f"cannot subscribe to {topic}: {exc}")
+                self.subs[topic] = None
+                continue
+            self.on_topic(topic, type_name, latched)
+            self.subs[topic] = node.create_subscription(
+                cls, topic, lambda data, topic=topic: self.on_message(topic, data), qos, raw=True)

@@ -21,13 +21,15 @@ import time
 
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from lar_sim.errors import LarSimError, OutputError, UsageError
 from lar_sim.io.mcap_log import LogWriter, run_metadata
 from lar_sim.io.outputs import check_output_file
 from lar_sim.nodes.common import (
+    RawTopics,
     check_parameter,
+    check_prefixes,
+    clock_ns,
     install_signal_handlers,
     refuse,
     scenario_from_node,
@@ -44,12 +46,7 @@ class RecorderNode(Node):
     def __init__(self):
         super().__init__("recorder", automatically_declare_parameters_from_overrides=True)
         scn, own = scenario_from_node(self, OWN, required=False)
-        prefixes = own["prefixes"]
-        if (not isinstance(prefixes, list) or not prefixes
-                or not all(isinstance(x, str) and x.startswith("/") for x in prefixes)):
-            raise UsageError(f"parameter 'prefixes' must be a list of topic prefixes such as "
-                             f"['/lar', '/clock'], got {prefixes!r}")
-        self.prefixes = tuple(prefixes)
+        self.prefixes = check_prefixes(own["prefixes"])
         self.time_source = check_parameter("time_source", own["time_source"],
                                            choices=("auto", "sim", "wall"))
         force = check_parameter("force", own["force"], choices=(True, False))
@@ -63,40 +60,16 @@ class RecorderNode(Node):
         if scn is not None:
             self.writer.add_metadata("lar_sim", run_metadata(scn, scn.seed, recorder=True))
         self.clock_ns = None
-        self.subs = {}
-        self.create_timer(0.1, self.discover, clock=steady_clock())
-        self.discover()
+        self.topics = RawTopics(self, self.prefixes,
+                                lambda topic, type_name, latched: self.writer.add_topic(
+                                    topic, type_name, latched), self.on_message)
+        self.create_timer(0.1, self.topics.discover, clock=steady_clock())
+        self.topics.discover()
         self.get_logger().info(f"recording to {own['output']}")
-
-    def discover(self):
-        for topic, types in self.get_topic_names_and_types():
-            if topic in self.subs or not topic.startswith(self.prefixes) or not types:
-                continue
-            infos = self.get_publishers_info_by_topic(topic)
-            if not infos:
-                continue
-            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                             reliability=ReliabilityPolicy.RELIABLE,
-                             durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                                         else DurabilityPolicy.VOLATILE))
-            type_name = types[0]
-            from lar_sim.nodes.common import message_class
-            try:
-                cls = message_class(type_name)
-            except LarSimError as exc:
-                self.get_logger().warn(f"cannot record {topic}: {exc}")
-                self.subs[topic] = None
-                continue
-            self.writer.add_topic(topic, type_name, latched)
-            self.subs[topic] = self.create_subscription(
-                cls, topic, lambda data, topic=topic: self.on_message(topic, data), qos, raw=True)
 
     def on_message(self, topic: str, data: bytes):
         if topic == "/clock" and len(data) >= 12:
-            sec = int.from_bytes(data[4:8], "little", signed=True)
-            nsec = int.from_bytes(data[8:12], "little")
-            self.clock_ns = sec * 1_000_000_000 + nsec
+            self.clock_ns = clock_ns(data)
         if self.time_source == "wall":
             t = time.time_ns()
         elif self.clock_ns is not None:
@@ -107,8 +80,7 @@ class RecorderNode(Node):
             t = time.time_ns()
         pub = t
         if topic != "/clock" and len(data) >= 12 and topic.startswith("/lar") and self._stamped(topic):
-            pub = (int.from_bytes(data[4:8], "little", signed=True) * 1_000_000_000
-                   + int.from_bytes(data[8:12], "little"))
+            pub = clock_ns(data)  # a header's stamp is laid out as a Clock's time
         if not self.writer.closed:
             self.writer.write(topic, t, data, publish_ns=pub)
 
