@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): setup.py requirements-ros.txt
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -r requirements-ros.txt -e '.[test,report]' colcon-common-extensions moordyn
+	$(BIN)/pip install --quiet -r requirements-ros.txt -e '.[test,report,view]' colcon-common-extensions moordyn
 	$(BIN)/lar-sim warm
 	touch $(STAMP)
 

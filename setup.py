@@ -23,7 +23,8 @@ setup(
     extras_require={
         "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
         "report": ["matplotlib"],
-        "test": ["pytest", "hypothesis"],
+        "test": ["pytest", "hypothesis", "websockets"],  # websockets: the live view's client
+        "view": ["foxglove-sdk>=0.30"],  # lar-sim bringup --view: the Foxglove WebSocket server
     },
     zip_safe=True,
     maintainer="lar_sim developers",
@@ -38,6 +39,7 @@ setup(
             "statics_server = lar_sim.nodes.statics_server:main",
             "recorder = lar_sim.nodes.recorder:main",
             "replay = lar_sim.nodes.replay:main",
+            "foxglove_view = lar_sim.nodes.foxglove_view:main",
         ],
     },
 )

@@ -1,9 +1,10 @@
 """``lar-sim bringup``: the node graph without ros2 launch (launch is not on PyPI).
 
-Starts the recorder (if --out), the statics server, one winch controller per tether and the
-simulator, as launch/lar_sim.launch.py does; forwards SIGINT/SIGTERM; when the simulator stops
-after --duration simulated seconds it shuts the rest down cleanly (SIGINT, then SIGKILL after a
-grace period), the recorder last so that it finalizes the log.
+Starts the recorder (if --out), the statics server, the live view (if --view: a Foxglove
+WebSocket server, lar_sim.nodes.foxglove_view), one winch controller per tether and the
+simulator, as launch/lar_sim.launch.py does (it has no live view); forwards SIGINT/SIGTERM;
+when the simulator stops after --duration simulated seconds it shuts the rest down cleanly
+(SIGINT, then SIGKILL after a grace period), the recorder last so that it finalizes the log.
 
 Every argument, and --out, is checked before anything starts, and so is the ROS domain: where
 a simulator already runs, this graph's controllers would command its winches, so bring-up
@@ -90,10 +91,11 @@ SHIPPED_CONTROLLER = "lar_sim.nodes.winch_controller"
 
 def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, law: str = "",
          real_time_factor: float = 1.0, controllers: bool = True,
-         force: bool = False, controller: str = SHIPPED_CONTROLLER) -> list[tuple[str, list[str]]]:
+         force: bool = False, controller: str = SHIPPED_CONTROLLER,
+         view_port: int | None = None) -> list[tuple[str, list[str]]]:
     """The processes of a bring-up, in start order. ``controller``: the module run (python -m)
     once per tether with ``tether:=i`` and the scenario as parameters (the shipped law's
-    ``mode`` and ``law`` go to it only)."""
+    ``mode`` and ``law`` go to it only). ``view_port``: also the live view on that port."""
     procs = []
     if out is not None:
         procs.append(("recorder", node_command("lar_sim.nodes.recorder", scenario_path,
@@ -101,6 +103,9 @@ def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, 
                                                f"force:={'true' if force else 'false'}")))
     procs.append(("statics_server", node_command("lar_sim.nodes.statics_server", scenario_path,
                                                  "use_sim_time:=true")))
+    if view_port is not None:
+        procs.append(("foxglove_view", node_command("lar_sim.nodes.foxglove_view", scenario_path,
+                                                    f"port:={int(view_port)}")))
     mode = "reactive" if clock == "lockstep" else "timer"
     if controllers:
         for i in range(n_tethers):
@@ -154,14 +159,20 @@ def check_controller(module: str, law: str) -> None:
 
 def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "",
             real_time_factor: float = 1.0, quiet: bool = False, force: bool = False,
-            discovery_wait: float | None = None, controller: str = SHIPPED_CONTROLLER) -> int:
+            discovery_wait: float | None = None, controller: str = SHIPPED_CONTROLLER,
+            view_port: int | None = None) -> int:
     """Run the node graph; 0 when the simulator finished its run, 1 when a process failed,
-    130 when interrupted. Bad arguments raise LarSimError before anything starts."""
+    130 when interrupted. Bad arguments raise LarSimError before anything starts.
+    ``view_port``: serve the live view there (the foxglove-sdk package, a free port)."""
     path = scenario_mod.resolve_path(scenario).resolve()
     scn = scenario_mod.load(path)
     duration = scn.duration if duration is None else duration
     check_arguments(clock, duration, law, real_time_factor)
     check_controller(controller, law)
+    if view_port is not None:
+        from lar_sim.io.live_view import check_available, check_port
+        check_available()
+        check_port(view_port)
     if out is not None:
         out = check_output_file(out, inputs=[path], force=force)
     check_domain_free(discovery_wait)
@@ -179,7 +190,7 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
     t0 = time.perf_counter()
     try:
         for name, cmd in plan(path, scn.n_tethers, clock, duration, out, law, real_time_factor,
-                              force=force, controller=controller):
+                              force=force, controller=controller, view_port=view_port):
             stdout = subprocess.DEVNULL if quiet else None
             children.append((name, subprocess.Popen(cmd, env=env, stdout=stdout,
                                                     stderr=subprocess.STDOUT if quiet else None)))

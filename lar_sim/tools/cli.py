@@ -137,7 +137,8 @@ def cmd_bringup(args) -> int:
 
     return bringup(args.scenario, args.duration, args.out, args.clock, law=args.law,
                    real_time_factor=args.real_time_factor, force=args.force,
-                   controller=args.controller)
+                   controller=args.controller,
+                   view_port=args.view_port if args.view else None)
 
 
 def cmd_bench_realtime(args) -> int:
@@ -263,6 +264,11 @@ def parser() -> argparse.ArgumentParser:
                    help="run this module (python -m) as the controller of every tether, with "
                         "tether:=i and the scenario as parameters (docs/write_a_controller.md; "
                         "template: examples.my_controller)")
+    s.add_argument("--view", action="store_true",
+                   help="watch it live: a Foxglove WebSocket server on --view-port "
+                        "(docs/live_view.md; needs pip install -e '.[view]')")
+    s.add_argument("--view-port", type=int, default=8765, metavar="PORT",
+                   help="port of the live view (default 8765; 0: any free one)")
     s.add_argument("--real-time-factor", type=float, default=1.0)
     s.add_argument("--force", action="store_true",
                    help="overwrite --out even if it exists and is not an MCAP log")
