@@ -19,7 +19,10 @@ setup(
     # ROS 2 itself (rclpy, the message packages) is not listed: an apt ROS install already has
     # it, and from PyPI it comes with requirements-ros.txt.
     install_requires=["setuptools", "numpy", "scipy", "pyyaml", "mcap", "mcap-ros2-support",
-                      "numba"],  # the compiled control period (lar_sim.simulation.kernel)
+                      "numba",  # the compiled control period (lar_sim.simulation.kernel)
+                      # the run engine of `lar-sim sweep` and of `lar-sim validate`
+                      # (lar_sim.tools.engine), so not an extra
+                      "dask", "distributed"],
     extras_require={
         "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
         "report": ["matplotlib"],

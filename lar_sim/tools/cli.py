@@ -1,5 +1,5 @@
 """``lar-sim``: the headless command line (statics, stability, simulate, bench, report, validate,
-recover, bringup)."""
+sweep, recover, bringup)."""
 
 from __future__ import annotations
 
@@ -198,6 +198,18 @@ def cmd_validate(args) -> int:
                          args.exceedance_probability, args.zenith)
 
 
+def cmd_sweep(args) -> int:
+    from lar_sim.tools.sweep import sweep, text
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    out = args.out if args.out is not None else Path(args.spec).stem + "_sweep"
+    res = sweep(args.spec, out, scheduler=args.scheduler, workers=args.workers,
+                progress=not args.json)
+    print(json.dumps(res) if args.json else text(res))
+    return 1 if res["failed"] else 0
+
+
 def cmd_recover(args) -> int:
     from lar_sim.io.mcap_log import recover
 
@@ -313,6 +325,18 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--six", action="store_true", help="instead: Table 4.4, the six-tether system "
                    "beside the three-tether one on the same seeds (--seeds, --duration, --out)")
     s.set_defaults(func=cmd_validate)
+
+    s = sub.add_parser("sweep", help="every combination of a spec's scenarios, pointings, gains, "
+                       "turbulence and seeds on Dask: a table and plots, resumable (docs/sweep.md)")
+    s.add_argument("spec", metavar="SPEC.yaml")
+    s.add_argument("--out", metavar="DIR", help="results folder; re-running on it computes only "
+                   "the missing runs (default: SPEC_sweep)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="a running Dask scheduler "
+                   "(tcp://host:8786) instead of a local cluster")
+    s.add_argument("--workers", type=int, metavar="N",
+                   help="local worker processes (default: every core)")
+    s.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
+    s.set_defaults(func=cmd_sweep)
 
     s = sub.add_parser("recover", help="rebuild a valid MCAP from a truncated log's chunks")
     s.add_argument("log")

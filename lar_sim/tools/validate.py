@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import math
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +34,6 @@ from lar_sim.errors import ScenarioError, UsageError
 from lar_sim.physics.model import build
 from lar_sim.simulation.stability import sampled_modes
 from lar_sim.simulation.stepping import Simulation
-from lar_sim.tools.run import Progress
 
 
 @dataclass
@@ -85,38 +82,20 @@ def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None =
         "controller.kd": gains[0], "controller.kp": gains[1], "controller.ki": gains[2]})
 
 
-def _one(args):
-    zenith, gains, seed, control, duration, turbulence, *system = args
-    import os
-    import tempfile
-
-    from lar_sim.tools.report import load_run, summarize_run
-    from lar_sim.tools.run import simulate as sim_run
-
-    scn = turbulent_case(zenith, gains, turbulence, *system)
-    with tempfile.TemporaryDirectory() as d:
-        path = os.path.join(d, "run.mcap")
-        res = sim_run(scn, duration, control=control, out=path, seed=seed, progress=False)
-        s = summarize_run(load_run(path))
-    res.update({k: v for k, v in s.items() if k.startswith(("max_error", "response_per", "winch_power", "tension_"))})
-    return res
-
-
 def run_jobs(jobs: list, label: str, workers: int, progress: bool, runs: list | None) -> list:
-    """Every turbulent run of ``jobs`` (``_one``'s arguments) on a process pool, with a progress
-    bar; each summary gets its zenith and system, and goes to ``runs`` too when given."""
-    bar = Progress(len(jobs), label, enabled=progress, delay=0.0)
-    results = []
-    t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        for k, r in enumerate(ex.map(_one, jobs)):
-            r.update({"zenith": jobs[k][0], "system": jobs[k][6] if len(jobs[k]) > 6
-                      else "triple_sphere"})
-            results.append(r)
-            if runs is not None:
-                runs.append(r)
-            bar.update(k + 1, f"{time.perf_counter() - t0:6.0f} s")
-    bar.close()
+    """Every turbulent run of ``jobs`` ((zenith, gains, seed, control, duration, turbulence[,
+    system]), see ``turbulent_case``) through the run engine (``tools.engine``: Dask, ``workers``
+    local processes), with a progress bar; each summary gets its zenith and system, and goes to
+    ``runs`` too when given."""
+    from lar_sim.tools.engine import Run, execute_all
+
+    plan = [Run(turbulent_case(za, gains, turbulence, *system), seed, control, duration)
+            for za, gains, seed, control, duration, turbulence, *system in jobs]
+    results = execute_all(plan, workers=workers, progress=progress, label=label)
+    for job, r in zip(jobs, results):
+        r.update({"zenith": job[0], "system": job[6] if len(job) > 6 else "triple_sphere"})
+    if runs is not None:
+        runs.extend(results)
     return results
 
 

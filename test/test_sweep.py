@@ -1,0 +1,142 @@
+"""``lar-sim sweep`` (issue 10): a spec's runs on Dask, one table wherever they ran, resumable,
+and a bad spec refused by name before any run."""
+
+import json
+import socket
+import sys
+
+import pytest
+
+from rosproc import Procs
+from lar_sim.tools.cli import main
+from lar_sim.tools.sweep import load_spec, sweep
+
+# Four 2 s runs (two seeds, controlled and open) at zenith 60 in light turbulence.
+SPEC = """\
+scenarios: [triple_sphere]
+pointings: [{zenith: 60, azimuth: 0}]
+gains: [thesis, open]
+turbulence: [{name: light, exceedance_probability: 1.0e-2}]
+seeds: [1, 2]
+duration: 2.0
+"""
+# What a nanny gives each LocalCluster worker; the separate workers get it too.
+ONE_THREAD = ["env", "OMP_NUM_THREADS=1", "MKL_NUM_THREADS=1", "OPENBLAS_NUM_THREADS=1"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory):
+    p = tmp_path_factory.mktemp("spec") / "tiny.yaml"
+    p.write_text(SPEC)
+    return p
+
+
+@pytest.fixture(scope="module")
+def local(spec, tmp_path_factory):
+    out = tmp_path_factory.mktemp("local") / "out"
+    return sweep(spec, out, workers=2, progress=False), out
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    """A ``dask scheduler`` and two ``dask worker`` processes on localhost, stopped by pid."""
+    from distributed import Client
+
+    procs = Procs()
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    try:
+        procs.start(ONE_THREAD + [sys.executable, "-m", "distributed.cli.dask_scheduler",
+                                  "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+        for _ in range(2):
+            procs.start(ONE_THREAD + [sys.executable, "-m", "distributed.cli.dask_worker", addr,
+                                      "--nthreads", "1", "--no-nanny", "--no-dashboard",
+                                      "--host", "127.0.0.1"])
+        with Client(addr, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+        yield addr
+    finally:
+        procs.stop_all()
+
+
+def test_a_local_cluster_and_a_separate_scheduler_give_the_same_table(spec, local, scheduler, tmp_path):
+    res, out = local
+    assert (res["runs"], res["computed"], res["failed"]) == (4, 4, 0)
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 5 and len({r.split(",")[1] for r in rows[1:]}) == 4  # a key per run
+    assert (out / "distributions.png").stat().st_size > 10_000
+    res2 = sweep(spec, tmp_path / "ext", scheduler=scheduler, progress=False)
+    assert res2["computed"] == 4
+    assert (tmp_path / "ext" / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
+    # Behavioural facts of the table: 2 s from the refined equilibrium in light turbulence, the
+    # gains still off (their start delay), so controlled and open runs of a seed are equal.
+    import csv
+    table = list(csv.DictReader(open(out / "results.csv")))
+    for r in table:
+        assert 0.0 < float(r["max_error_in_focal_plane"]) < 0.1  # [m]
+        assert 20e3 < float(r["tension_min"]) < float(r["tension_max"]) < 80e3  # [N]
+    by = {(r["seed"], r["control"]): r["max_error_in_focal_plane"] for r in table}
+    assert by[("1", "True")] == by[("1", "False")] != by[("2", "True")]
+
+
+def test_a_rerun_computes_only_the_missing_runs(spec, local, scheduler, tmp_path):
+    _, out = local
+    cache = sorted((out / "runs").glob("*.json"))
+    assert len(cache) == 4
+    import shutil
+    shutil.copytree(out, tmp_path / "again")
+    runs = tmp_path / "again" / "runs"
+    (runs / cache[0].name).unlink()  # a run that never finished
+    kept = json.loads((runs / cache[1].name).read_text())
+    kept["result"]["tension_min"] = 12345.0  # a marker: a reused result is read, not recomputed
+    (runs / cache[1].name).write_text(json.dumps(kept))
+    res = sweep(spec, tmp_path / "again", scheduler=scheduler, progress=False)
+    assert (res["computed"], res["reused"]) == (1, 3)
+    table = (tmp_path / "again" / "results.csv").read_text()
+    assert "12345.0" in table
+    assert table.replace("12345.0", repr(json.loads(cache[1].read_text())["result"]["tension_min"])) \
+        == (out / "results.csv").read_text()
+
+
+BAD = [
+    ("seeds: [1, 2]", "seeds: [-1]", "seeds: a seed must be an integer >= 0"),
+    ("seeds: [1, 2]", "seeds: []", "seeds: must be a non-empty list"),
+    ("gains: [thesis, open]", "gains: [fast]", "gains[0]: 'fast' is not one of thesis, scenario, open"),
+    ("gains: [thesis, open]", "gains: [{kd: 1, kp: 2}]", "gains[0]: must be one of"),
+    ("zenith: 60,", "zenith: 30,", "the thesis gives gains at zenith 60 and 0 only"),
+    ("pointings: [{zenith: 60, azimuth: 0}]\ngains: [thesis, open]",
+     "pointings: [{zenith: 75, azimuth: 0}]\ngains: [open]", "zenith 75"),
+    ("exceedance_probability", "gustiness", "unknown wind.turbulence key(s) ['gustiness']"),
+    ("duration: 2.0", "duration: 0", "duration: must be a positive number"),
+    ("duration: 2.0", "durations: 2.0", "missing key(s) ['duration']; unknown key(s) ['durations']"),
+    ("[triple_sphere]", "[no_such_system]", "scenarios[0]: scenario file not found: 'no_such_system'"),
+    ("seeds: [1, 2]", "seeds: [1, 2]\nseeds: [3]", "key 'seeds' is given twice"),
+    ("name: light,", "name: light, intensity_scale: -1,", "intensity_scale"),
+]
+
+
+@pytest.mark.parametrize("old,new,message", BAD, ids=[b[2][:40] for b in BAD])
+def test_a_bad_spec_is_refused_by_name_before_any_run(old, new, message, tmp_path, capsys):
+    assert old in SPEC
+    p = tmp_path / "bad.yaml"
+    p.write_text(SPEC.replace(old, new, 1))
+    assert main(["sweep", str(p), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("lar-sim: error: ") and str(p) in err and message in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_example_spec_expands_to_its_documented_runs():
+    from pathlib import Path
+
+    cases = load_spec(Path(__file__).resolve().parent.parent / "examples" / "sweep.yaml")
+    assert len(cases) == 40 and len({c.run.key for c in cases}) == 40
+    assert {c.labels["gains"] for c in cases} == {"thesis", "open"}
+    za0 = [c for c in cases if c.labels["zenith"] == 0.0 and c.labels["gains"] == "thesis"]
+    assert {(c.run.scenario.controller.kd, c.run.scenario.controller.kp) for c in za0} == {(2.0, 5.0)}
