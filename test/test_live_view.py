@@ -9,12 +9,13 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import re
 import socket
 import struct
 import sys
 
 import pytest
-from rosproc import Procs, isolate_domain
+from rosproc import ROOT, Procs, isolate_domain
 
 isolate_domain()
 pytest.importorskip("rclpy")
@@ -27,6 +28,7 @@ from lar_sim.io.live_view import LiveView  # noqa: E402
 SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk's server speaks (ws-protocol v1 messages)
 MESSAGE_DATA, TIME = 1, 2  # binary opcodes of the server's frames
 GUARD = 90.0  # seconds: a hang guard on the whole exchange, not a timing claim
+LAYOUT = ROOT / "docs" / "foxglove_layout.json"
 
 
 @pytest.fixture
@@ -86,6 +88,28 @@ def collect(port: int, want: dict[str, int]):
     return asyncio.run(asyncio.wait_for(_collect(port, want), GUARD))
 
 
+def layout_panels() -> tuple[dict, list[str]]:
+    """The layout's panel configurations and the panels its mosaic shows."""
+    layout = json.loads(LAYOUT.read_text())
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    return layout["configById"], leaves(layout["layout"])
+
+
+def plotted(panels: dict) -> list[tuple[str, list]]:
+    """Each plot series of the layout as (topic, [field or index, ...]): '/a/b.c[1]' ->
+    ('/a/b', ['c', 1])."""
+    out = []
+    for pid, cfg in panels.items():
+        for path in cfg.get("paths", []) if pid.startswith("Plot!") else []:
+            topic, _, rest = path["value"].partition(".")
+            steps = [int(x) if x.isdigit() else x for x in re.findall(r"\w+", rest)]
+            out.append((topic, steps))
+    return out
+
+
 def decoded(channel: dict, payload: bytes):
     """A message decoded as Foxglove would: by the schema text the server advertised."""
     assert channel["encoding"] == "cdr" and channel["schemaEncoding"] == "ros2msg"
@@ -125,7 +149,8 @@ def test_the_view_forwards_the_bytes_as_published():
 
 def test_bringup_view_serves_the_running_graph(procs, tmp_path):
     """20 s of triple_sphere_gusts (zenith 60, turbulence, closed loop, lockstep) with --view:
-    the client sees the tether tensions (tether_1..3, taut: 1 kN .. 1 MN, finite), the tether
+    the client sees every series the layout docs/foxglove_layout.json plots (a finite number),
+    the tether tensions (tether_1..3, taut: 1 kN .. 1 MN, finite), the tether
     lengths inside the winch range, the CP error (finite, within 5 m), the MarkerArray in frame
     `world` with the three tethers, the leash, both bodies and the setpoint, every message stamped
     with the graph's clock (the header stamp within one recording interval, 0.02 s) and the
@@ -136,7 +161,7 @@ def test_bringup_view_serves_the_running_graph(procs, tmp_path):
                      "--duration", "20", "--view", "--view-port", str(port)], log)
     try:
         info, got, times = collect(port, {"/lar/winches/state": 5, "/lar/cp_error": 5,
-                                          "/lar/markers": 2})
+                                          "/lar/markers": 2, "/lar/winches/power": 2})
     except (asyncio.TimeoutError, TimeoutError):
         pytest.fail(f"no live data within {GUARD} s: {log.read_text()[-3000:]}")
     finally:
@@ -144,6 +169,13 @@ def test_bringup_view_serves_the_running_graph(procs, tmp_path):
     assert rc == 0, log.read_text()[-3000:]
     assert "time" in info["capabilities"]
     assert times and all(b >= a for a, b in zip(times, times[1:]))
+
+    panels, _ = layout_panels()
+    for topic, steps in plotted(panels):
+        value = decoded(got[topic][0], got[topic][1][-1][1])
+        for step in steps:
+            value = value[step] if isinstance(step, int) else getattr(value, step)
+        assert isinstance(value, float) and math.isfinite(value), (topic, steps, value)
 
     channel, msgs = got["/lar/winches/state"]
     assert channel["schemaName"] == "sensor_msgs/msg/JointState"
@@ -189,3 +221,17 @@ def test_bringup_view_refuses_a_taken_port_before_starting(procs, tmp_path):
     text = log.read_text()
     assert rc == 2 and f"view port {port}" in text and "not free" in text, text
     assert "[simulator]" not in text and "[statics_server]" not in text
+
+
+def test_the_layout_shows_the_scene_and_the_plots():
+    """docs/foxglove_layout.json: every configured panel is in the mosaic; a 3D panel in frame
+    `world` on /lar/markers; plots of the three CP error components and the three tensions
+    (what the plots read is checked against a running graph above)."""
+    panels, shown = layout_panels()
+    assert sorted(shown) == sorted(panels)
+    three_d = [cfg for pid, cfg in panels.items() if pid.startswith("3D!")]
+    assert len(three_d) == 1 and three_d[0]["followTf"] == "world"
+    assert three_d[0]["topics"]["/lar/markers"]["visible"] is True
+    series = plotted(panels)
+    assert [s for t, s in series if t == "/lar/cp_error"] == [["vector", c] for c in "xyz"]
+    assert [s for t, s in series if t == "/lar/winches/state"] == [["effort", i] for i in range(3)]

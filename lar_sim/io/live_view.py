@@ -19,7 +19,7 @@ from lar_sim.io import rosmsg
 
 DEFAULT_PORT = 8765
 DEFAULT_HOST = "127.0.0.1"
-INSTALL_HINT = "pip install -e '.[view]' (the foxglove-sdk package)"
+INSTALL_HINT = "pip install -e '.[view]'"
 
 
 def check_available() -> None:
