@@ -93,6 +93,9 @@
       # sphere's 34 895 N net lift at 600 m) and scaled with the local air density.
       buoyancy: 40870.0
       buoyancy_reference_altitude: 600.0
+      # sphere: this block's 19.7 m sphere, a point mass (Chapter 3). tcom71m: the streamlined
+      # TCOM 71M of Chapter 5, a 6-DOF body whose data are config/aerostats/tcom71m.yaml.
+      model: sphere
       # Open in the thesis. A 19.7 m sphere in 10 m/s air has Re ~ 1.3e7, the transcritical
       # regime where a sphere's drag coefficient is about 0.2 (Achenbach, J. Fluid Mech. 54, 1972;
       # Hoerner, "Fluid-Dynamic Drag", 1965). The thesis' own 0.15 for the 6 m payload sphere
@@ -178,6 +181,9 @@
       # Block B's objective when optimising: Table 4.2's 1 (sum T), 2 (sum T^2, Eq. 4.7, the
       # thesis' choice, Section 4.2.8), 3 (sum L0^2), 4 (sum (L0/d)^2), or 5 (T_1^2, Section 4.2.8).
       no_wind_objective: 2
+      # A streamlined aerostat's pitch in the equilibrium: moment_balance solves its moment balance
+      # about the leash attachment (beyond the thesis); eq5.10 is the thesis' fit of Table 5.6.
+      aerostat_pitch: moment_balance
 
     recording:
       rate: 50.0                 # [Hz] state topics in the log

@@ -139,8 +139,68 @@ class Events:
 
 @dataclass(frozen=True)
 class Aerostat(Sphere):
+    """The sphere's values (Table 3.1); ``model`` chooses it or a streamlined aerostat, whose
+    data come from config/aerostats/<model>.yaml (the sphere's keys are then unused)."""
+
     buoyancy: float  # [N] at buoyancy_reference_altitude
     buoyancy_reference_altitude: float  # [m]
+    model: str  # "sphere" (Table 3.1, a point mass) or "tcom71m" (Chapter 5, a 6-DOF body)
+
+
+@dataclass(frozen=True)
+class Hull:
+    """Jones and DeLaurier's hull terms (Eq. 5.1-5.5)."""
+
+    k3_minus_k1: float
+    efficiency: float  # eta_k
+    crossflow_drag: float  # (Cd_c)_h
+    axial_drag: float  # (Cd_h)_0
+    reference_area: float  # S_h [m^2]
+    I1: float  # [m^2]
+    I3: float  # [m^3]
+    J1: float  # [m^2]
+    J2: float  # [m^3]
+    cp_origin: float  # Eq. 5.5 [m]
+    cp_slope_0: float
+    cp_slope_alpha: float  # [1/rad]
+    cp_height: float  # [m]
+
+
+@dataclass(frozen=True)
+class LiftingPlanes:
+    """Identical lifting planes (the fins, the bulge): Eq. 5.6, 5.7 and Table 5.5."""
+
+    area: float  # [m^2]
+    aspect_ratio: float
+    lift_slope: float  # C_L_alpha [1/rad]
+    parasite_drag: float  # C_D0
+    oswald: float  # e
+    roll_deg: tuple  # span direction of each, about X from +Z [deg]
+    cp_x: float  # [m] body frame
+    cp_radius: float  # distance of the centre of pressure from the hull axis [m]
+
+
+@dataclass(frozen=True)
+class Streamlined:
+    """A streamlined aerostat's data (config/aerostats/*.yaml), body frame of Fig. 5.3."""
+
+    volume: float  # [m^3]
+    length: float  # [m]
+    mass: float  # in the motion equations [kg]
+    weight: float  # gross structural weight [N]
+    helium_lift: float  # [N] at buoyancy_reference_altitude
+    buoyancy_reference_altitude: float  # [m]
+    buoyancy_scales_with_density: bool  # False: the helium lift is the same at every altitude
+    center_of_buoyancy: tuple
+    leash_attachment: tuple
+    nose_x: float
+    axis_z: float
+    inertia: tuple  # Ixx, Iyy, Izz, Ixz [kg m^2]
+    added_mass: tuple  # [kg]
+    added_inertia: tuple  # [kg m^2]
+    hull: Hull
+    fins: LiftingPlanes
+    bulge: LiftingPlanes
 
 
 @dataclass(frozen=True)
@@ -185,6 +245,7 @@ class Statics:
     max_strain: float  # largest tether strain an equilibrium may have [-]
     block_solver: str  # Blocks B and F: "newton" (3 tethers, square) or "optimize" (Section 4.2.5)
     no_wind_objective: int  # Block B's objective when optimising: Table 4.2's 1-4, 5 = T_1^2
+    aerostat_pitch: str  # a streamlined aerostat's pitch: "moment_balance" or "eq5.10"
 
 
 @dataclass(frozen=True)
@@ -214,6 +275,8 @@ class Scenario:
     recording: Recording
     events: Events
     source_text: str = field(default="", compare=False, repr=False)
+    # The streamlined aerostat's data when aerostat.model names one (read from config/aerostats).
+    streamlined: Streamlined | None = field(default=None, compare=False, repr=False)
 
     @property
     def n_tethers(self) -> int:
@@ -244,7 +307,7 @@ class Scenario:
 def to_dict(obj) -> dict:
     out = {}
     for f in dataclasses.fields(obj):
-        if f.name == "source_text":
+        if f.name in _DERIVED:
             continue
         v = getattr(obj, f.name)
         if dataclasses.is_dataclass(v):
@@ -253,6 +316,9 @@ def to_dict(obj) -> dict:
             v = list(v)
         out[f.name] = v
     return out
+
+
+_DERIVED = ("source_text", "streamlined")  # Scenario fields not read from the file's keys
 
 
 def _check_scalar(path: str, tp, value):
@@ -285,7 +351,7 @@ def _build(cls, data, prefix: str, source_text: str = ""):
     if not isinstance(data, dict):
         raise ScenarioError(f"'{prefix or 'ros__parameters'}' must be a mapping, got {data!r}")
     hints = typing.get_type_hints(cls)
-    names = [f.name for f in dataclasses.fields(cls) if f.name != "source_text"]
+    names = [f.name for f in dataclasses.fields(cls) if f.name not in _DERIVED]
     unknown = sorted(set(data) - set(names))
     moved = [f"'{prefix}{k}' is now '{MOVED[prefix + k]}'" for k in unknown if prefix + k in MOVED]
     if moved:
@@ -306,6 +372,8 @@ def _build(cls, data, prefix: str, source_text: str = ""):
             kwargs[name] = _check_scalar(path, tp, data[name])
     if cls is Scenario:
         kwargs["source_text"] = source_text
+        if kwargs["aerostat"].model != "sphere":
+            kwargs["streamlined"] = load_aerostat(kwargs["aerostat"].model)
     obj = cls(**kwargs)
     _validate(obj, prefix)
     return obj
@@ -439,6 +507,8 @@ CHOICES: dict[str, tuple] = {
     "integrator.method": ("rk4",),
     "controller.law": ("pid", "scheduled"),
     "payload.body": ("point", "rigid"),
+    "aerostat.model": ("sphere", "tcom71m"),
+    "statics.aerostat_pitch": ("moment_balance", "eq5.10"),
     "statics.block_solver": ("newton", "optimize"),
     "events.cut_end": ("winch", "top"),
 }
@@ -539,6 +609,22 @@ def _check_across(s: Scenario) -> None:
         raise ScenarioError(f"'integrator.time_step' ({s.integrator.time_step} s) exceeds "
                             f"'controller.period' ({s.controller.period} s): a control period "
                             "holds whole steps")
+
+
+def load_aerostat(model: str) -> Streamlined:
+    """A streamlined aerostat's data, config/aerostats/<model>.yaml (every key required)."""
+    path = config_dir() / "aerostats" / f"{model}.yaml"
+    try:
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)  # noqa: S506
+    except OSError as exc:
+        raise ScenarioError(f"'aerostat.model' {model}: cannot read {path}: "
+                            f"{exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    try:
+        return _build(Streamlined, data, "")
+    except ScenarioError as exc:
+        raise ScenarioError(f"{path}: {exc}") from None
 
 
 def config_dir() -> Path:

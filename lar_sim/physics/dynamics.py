@@ -9,8 +9,10 @@ C_v dl0/dt straight to the tether and the Eq. 4.6 loop with the thesis' k_d = 2 
 node, and so is its mass (Eq. 4.4). The payload (Eq. 4.2) and the aerostat (Eq. 4.1) are point
 masses at the top of the tethers and of the leash, with weight, buoyancy, drag and added mass.
 
-A free node may be a rigid body's centre of mass (a 6-DOF payload platform, Section 4.3): its
-tethers then end on body-fixed attachment points, whose tensions give the moment of Eq. 4.14.
+A free node may be a rigid body's centre of mass (a 6-DOF payload platform, Section 4.3; the
+streamlined aerostat, Chapter 5): its tethers then end on body-fixed attachment points, whose
+tensions give the moment of Eq. 4.14. The streamlined aerostat adds its component aerodynamics
+and buoyancy moment (Eq. 5.12, lar_sim.physics.aerostat) and its body-frame added mass (Eq. 5.11).
 
 State: y = [X.ravel(), V.ravel(), (q, omega_body) per rigid body] with X, V of shape
 (n_free, 3), q a unit quaternion (scalar first, body to inertial) and omega_body the body-frame
@@ -130,7 +132,7 @@ def body_loads(model: SystemModel, rho: np.ndarray, u_rel: np.ndarray) -> np.nda
     formula for both: the dynamics (``loads``) and the statics (lar_sim.statics.fitzsimmons)
     call it."""
     F = (model.drag_coef[model.n_segments:] * rho * np.sqrt((u_rel * u_rel) @ _ONES3))[:, None] * u_rel
-    F[:, 2] += model.body_buoyancy_per_rho * rho - model.body_weight
+    F[:, 2] += model.buoyancy(rho) - model.body_weight
     return F
 
 
@@ -166,10 +168,36 @@ def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None)
     tension = f_int[:, None] * tangent
     F = model.scatter_tension @ tension + model.scatter_load @ load
     moments = []
-    for rn, (R, r, _) in zip(model.rigid, offs):
+    for j, (rn, (R, r, _)) in enumerate(zip(model.rigid, offs)):
         f_att = rn.attach_tension @ tension + rn.attach_load @ load  # forces at the attachments
-        moments.append(R.T @ np.cross(r, f_att).sum(axis=0))  # Eq. 4.14, body frame
+        M = R.T @ np.cross(r, f_att).sum(axis=0)  # Eq. 4.14, body frame
+        if rn.aero is not None:
+            w = attitude[j][1] if attitude else np.zeros(3)
+            f_aero, m_aero = streamlined_loads(model, rn, t, X[rn.node], V[rn.node], R, w, wind,
+                                               float(rho[ns + 1]))
+            F[rn.node] += f_aero
+            M = M + m_aero
+        moments.append(M)
     return F, f_int, moments
+
+
+def streamlined_loads(model: SystemModel, rn, t: float, x, v, R, w, wind, rho_cm: float):
+    """Inertial force and body-frame moment about the centre of mass of a streamlined
+    aerostat's aerodynamics (Eq. 5.12: hull, fins, bulge, each at its centre of pressure with
+    the air velocity there, omega x r included) and of its buoyancy acting at the centre of
+    buoyancy (M_B; the buoyancy force itself is in ``body_loads``). The wind at every centre of
+    pressure is the mean profile at its height plus the aerostat station's gust."""
+    aero = rn.aero
+    station = model.n_segments + 1  # the aerostat's gust station
+    air_cm = R.T @ (wind.velocity(t, x[None, :], [station])[0] - v)
+    pts = aero.points(air_cm)
+    world = x + pts @ R.T
+    u = wind.velocity(t, world, [station] * len(pts))
+    air = (u - v) @ R - np.cross(w, pts)  # relative air velocity at each point, body frame
+    rho = model.air(world[:, 2])
+    f_body, m_body = aero.aerodynamic_wrench(air, rho, pts)
+    buoyancy = float(model.buoyancy(np.array([rho_cm, rho_cm]))[1])
+    return R @ f_body, m_body + aero.static_moment(R, buoyancy)
 
 
 def forces(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None):
@@ -185,11 +213,16 @@ def rhs(model: SystemModel, t: float, y: np.ndarray, inp: StepInputs, wind) -> n
     att = attitudes(model, y)
     l0 = inp.l0 + inp.l0_rate * (t - inp.t0)
     F, _, moments = loads(model, t, X, V, l0, wind, att, inp.alive)
-    parts = [V.ravel(), (F * inp.inv_mass).ravel()]
+    A = F * inp.inv_mass
+    turning = []
     for rn, (q, w), M in zip(model.rigid, att, moments):
-        J, J_inv = rn.body._J, rn.body._J_inv
-        parts += [quat_rate(q, w), J_inv @ (M - np.cross(w, J @ w))]
-    return np.concatenate(parts)
+        if rn.aero is not None:  # Eq. 5.11: (m + m_a) dv/dt = F with m_a diagonal in the body frame
+            R = matrix_from_quat(q)
+            m = 1.0 / inp.inv_mass[rn.node, 0]
+            A[rn.node] = R @ ((R.T @ F[rn.node]) / (m + rn.aero.added_mass))
+        # Eq. 4.13 / 5.11: (I + I_a) dw/dt + w x I w = M (no added inertia in the gyroscopic term)
+        turning += [quat_rate(q, w), rn.body._J_inv @ (M - np.cross(w, rn.body.inertia @ w))]
+    return np.concatenate([V.ravel(), A.ravel()] + turning)
 
 
 def normalize(model: SystemModel, y: np.ndarray) -> np.ndarray:
@@ -226,6 +259,6 @@ def mechanical_energy(model: SystemModel, y: np.ndarray, l0: np.ndarray) -> floa
     grav = float(np.sum(seg_weight * G[model.n_segments:2 * model.n_segments, 2]))
     zb = X[model.body_nodes, 2]
     rho_b = model.air(zb)
-    grav += float(np.sum(model.body_mass * model.gravity * zb))
-    grav -= float(np.sum(model.body_buoyancy * rho_b / model.buoyancy_reference_density * zb))
+    grav += float(np.sum(model.body_weight * zb))
+    grav -= float(np.sum(model.buoyancy(rho_b) * zb))
     return ke + elastic + grav

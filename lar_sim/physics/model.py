@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lar_sim.physics.aerostat import StreamlinedAerostat
 from lar_sim.physics.environment import AirDensity, MeanWind
 from lar_sim.physics.geometry import winch_positions
 from lar_sim.physics.rigid_body import RigidBody
@@ -40,6 +41,9 @@ class RigidNode:
     attach_gather: np.ndarray  # (2 n_seg + 2, k): world attachment offsets -> segment vectors, midpoints
     attach_tension: np.ndarray  # (k, n_seg): segment tension vectors -> force at each attachment
     attach_load: np.ndarray  # (k, n_seg + 2): segment loads -> the half lumped at each attachment
+    # A streamlined aerostat's aerodynamics (lar_sim.physics.aerostat.StreamlinedAerostat), whose
+    # loads and body-frame added mass (m_11, m_22, m_33 of Section 5.2.5) the dynamics add.
+    aero: object = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,7 +88,8 @@ class SystemModel:
     drag_coef: np.ndarray  # (n_seg + 2,) 0.5 Cd d per segment (per metre), then 0.5 Cd A per body
     segment_weight_per_l0: np.ndarray  # (n_seg,) mu g
     body_weight: np.ndarray  # (2,) m g
-    body_buoyancy_per_rho: np.ndarray  # (2,) buoyancy / reference density
+    body_buoyancy_per_rho: np.ndarray  # (2,) buoyancy / reference density (scaled with the air)
+    body_buoyancy_fixed: np.ndarray  # (2,) buoyancy that does not scale with the air density [N]
     rigid: tuple = ()  # RigidNode of each free node that is a 6-DOF body (attitude states follow V)
 
     @property
@@ -99,6 +104,10 @@ class SystemModel:
     def n_states(self) -> int:
         """X and V of every free node, then (q, omega_body) of each rigid body."""
         return 6 * self.n_free + 7 * len(self.rigid)
+
+    def buoyancy(self, rho) -> np.ndarray:
+        """(2,) buoyancy of the payload and the aerostat at air densities rho (2,) [N]."""
+        return self.body_buoyancy_per_rho * rho + self.body_buoyancy_fixed
 
     def extended(self, X: np.ndarray) -> np.ndarray:
         """Free node positions followed by the fixed winch positions."""
@@ -168,6 +177,24 @@ def build(scn: Scenario) -> SystemModel:
     rigid = ()
     if scn.payload.body == "rigid":
         rigid = (_rigid_payload(scn, payload, tether_segments, leash_segments, n_seg),)
+    g = scn.atmosphere.gravity
+    # [payload, aerostat]: mass in the motion equations, weight, drag area, added volume, buoyancy
+    mass = [b.mass for b in bodies]
+    weight = [b.mass * g for b in bodies]
+    drag_area = [b.drag_coefficient * b.frontal_area for b in bodies]
+    added_volume = [b.added_mass_coefficient * b.volume for b in bodies]
+    # The thesis gives no payload buoyancy (Section 3.1.2: gravity, drag, tethers only).
+    buoyancy, ref_alt = [0.0, scn.aerostat.buoyancy], scn.aerostat.buoyancy_reference_altitude
+    if scn.streamlined is not None:  # Chapter 5: a 6-DOF body with component aerodynamics
+        d = scn.streamlined
+        aero = _rigid_aerostat(d, aerostat, leash_segments, n_seg)
+        rigid = rigid + (aero,)
+        mass[1], weight[1], drag_area[1], added_volume[1] = d.mass, d.weight, 0.0, 0.0
+        buoyancy, ref_alt = [0.0, d.helium_lift], d.buoyancy_reference_altitude
+    rho_ref = float(air(ref_alt))
+    scaled = scn.streamlined is None or scn.streamlined.buoyancy_scales_with_density
+    per_rho = np.array(buoyancy) / rho_ref if scaled else np.zeros(2)
+    fixed = np.zeros(2) if scaled else np.array(buoyancy)
     return SystemModel(
         scenario=scn, n_tethers=nt, n_tether_segments=nts, n_leash_segments=nls,
         n_free=n_free, payload=payload, aerostat=aerostat,
@@ -181,25 +208,20 @@ def build(scn: Scenario) -> SystemModel:
         tether_nodes=_frozen(tether_nodes), leash_nodes=_frozen(leash_nodes),
         incidence=_frozen(incidence), mass_incidence=_frozen(mass_incidence),
         body_nodes=_frozen([payload, aerostat]),
-        body_mass=_frozen([b.mass for b in bodies]),
-        body_drag_area=_frozen([b.drag_coefficient * b.frontal_area for b in bodies]),
-        body_added_volume=_frozen([b.added_mass_coefficient * b.volume for b in bodies]),
-        # The thesis gives no payload buoyancy (Section 3.1.2: gravity, drag, tethers only).
-        body_buoyancy=_frozen([0.0, scn.aerostat.buoyancy]),
-        buoyancy_reference_density=float(air(scn.aerostat.buoyancy_reference_altitude)),
-        gravity=scn.atmosphere.gravity, air=air,
+        body_mass=_frozen(mass), body_drag_area=_frozen(drag_area),
+        body_added_volume=_frozen(added_volume), body_buoyancy=_frozen(buoyancy),
+        buoyancy_reference_density=rho_ref,
+        gravity=g, air=air,
         mean_wind=MeanWind.from_scenario(scn.wind),
         gather=_frozen(gather_ext[:, :n_free]),
         gather_fixed=_frozen(gather_ext[:, n_free:] @ winch_xyz),
         scatter_tension=_frozen((inc_a - inc_b)[:n_free]),
         scatter_load=_frozen(scatter_load),
         drag_coef=_frozen(0.5 * np.concatenate([per_segment("normal_drag_coefficient")
-                                                 * per_segment("diameter"),
-                                                 [b.drag_coefficient * b.frontal_area for b in bodies]])),
-        segment_weight_per_l0=_frozen(mu * scn.atmosphere.gravity),
-        body_weight=_frozen([b.mass * scn.atmosphere.gravity for b in bodies]),
-        body_buoyancy_per_rho=_frozen(np.array([0.0, scn.aerostat.buoyancy])
-                                      / float(air(scn.aerostat.buoyancy_reference_altitude))),
+                                                 * per_segment("diameter"), drag_area])),
+        segment_weight_per_l0=_frozen(mu * g),
+        body_weight=_frozen(weight),
+        body_buoyancy_per_rho=_frozen(per_rho), body_buoyancy_fixed=_frozen(fixed),
         rigid=rigid,
     )
 
@@ -214,21 +236,38 @@ def _rigid_payload(scn: Scenario, payload: int, tether_segments, leash_segments,
     weight and drag act at the attachment."""
     tops, leash_point = scn.attachment_points()
     points = np.array(list(tops) + [leash_point], float)
-    k = len(points)
+    # tether i's upper end on attachment i, the leash's lower end on the last one
+    A, St, Sl = _attachment_maps(n_seg, [(seg, "b") for seg in tether_segments[:, -1]]
+                                 + [(leash_segments[0], "a")])
+    body = RigidBody(mass=scn.payload.mass, inertia=np.diag(scn.payload.inertia),
+                     attachments=points, added_mass=0.0)
+    return RigidNode(node=payload, body=body, attach_gather=A, attach_tension=St,
+                     attach_load=Sl)
+
+
+def _attachment_maps(n_seg: int, ends) -> tuple:
+    """The maps of RigidNode for attachments given as (segment, end) pairs, one per body-frame
+    point in order: end "b" is the segment's upper end, "a" its lower end."""
+    k = len(ends)
     A = np.zeros((2 * n_seg + 2, k))
     St = np.zeros((k, n_seg))
     Sl = np.zeros((k, n_seg + 2))
-    for i, seg in enumerate(tether_segments[:, -1]):  # upper end (b) on attachment i
-        A[seg, i] = 1.0
+    for i, (seg, end) in enumerate(ends):
+        sign = 1.0 if end == "b" else -1.0
+        A[seg, i] = sign  # the segment vector b - a moves with the end's offset
         A[n_seg + seg, i] = 0.5
-        St[i, seg] = -1.0  # the tension pulls the b end toward a
+        St[i, seg] = -sign  # the tension pulls each end toward the other
         Sl[i, seg] = 0.5
-    seg = leash_segments[0]  # lower end (a) on the last attachment
-    A[seg, k - 1] = -1.0
-    A[n_seg + seg, k - 1] = 0.5
-    St[k - 1, seg] = 1.0
-    Sl[k - 1, seg] = 0.5
-    body = RigidBody(mass=scn.payload.mass, inertia=np.diag(scn.payload.inertia),
-                     attachments=points, added_mass=0.0)
-    return RigidNode(node=payload, body=body, attach_gather=_frozen(A), attach_tension=_frozen(St),
-                     attach_load=_frozen(Sl))
+    return _frozen(A), _frozen(St), _frozen(Sl)
+
+
+def _rigid_aerostat(d, aerostat: int, leash_segments, n_seg: int) -> RigidNode:
+    """The streamlined aerostat of Chapter 5 as a 6-DOF body: the leash's top segment ends on
+    its leash attachment (Section 5.2.2.3); inertia Table 5.4 plus Section 5.2.5's added inertia.
+    Its aerodynamics, buoyancy moment and body-frame added mass are in ``aero``."""
+    aero = StreamlinedAerostat.from_data(d)
+    A, St, Sl = _attachment_maps(n_seg, [(leash_segments[-1], "b")])
+    body = RigidBody(mass=d.mass, inertia=aero.inertia, attachments=[aero.leash_attachment],
+                     added_mass=0.0, added_inertia=aero.added_inertia)
+    return RigidNode(node=aerostat, body=body, attach_gather=A, attach_tension=St,
+                     attach_load=Sl, aero=aero)

@@ -649,6 +649,9 @@ def pack(model, wind) -> Packed:
         raise ValueError(f"gust field has {gusts.samples.shape[1]} stations, the model "
                          f"{ns + 2} (segment midpoints, payload, aerostat)")
     rigid = model.rigid
+    if any(rn.aero is not None for rn in rigid) or np.any(model.body_buoyancy_fixed):
+        raise ValueError("the kernel does not evaluate a streamlined aerostat's aerodynamics "
+                         "(Chapter 5)")
     if rigid:
         att_body = np.concatenate([np.full(len(rn.body.attachments), b)
                                    for b, rn in enumerate(rigid)]).astype(np.int64)

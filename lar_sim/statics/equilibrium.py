@@ -77,5 +77,4 @@ def check_strain(model: SystemModel, eq: Equilibrium) -> None:
 def net_lift(model: SystemModel, altitude: float) -> float:
     """Aerostat buoyancy minus weight at an altitude [N] (Section 5.1 quotes 34 895 N at 600 m)."""
     rho = float(model.air(altitude))
-    return float(model.body_buoyancy[1] * rho / model.buoyancy_reference_density
-                 - model.body_mass[1] * model.gravity)
+    return float(model.buoyancy(np.array([rho, rho]))[1] - model.body_weight[1])

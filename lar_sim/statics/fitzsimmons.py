@@ -25,8 +25,10 @@ from lar_sim.errors import StaticsError
 from lar_sim.physics.dynamics import body_loads
 from lar_sim.physics.geometry import check_pointing, desired_cp
 from lar_sim.physics.model import SystemModel
+from lar_sim.physics.rotations import matrix_from_quat
 from lar_sim.statics.equilibrium import Equilibrium
 from lar_sim.statics.numerics import NewtonFailure, newton
+from lar_sim.statics import streamlined
 
 
 _EQ_3_12_ITERATIONS = 200  # Eq. 3.12's own iterations before the Newton fallback
@@ -282,9 +284,8 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
     # Block A: the CP, the payload and a first estimate of the leash pull (vertical, no wind).
     z_a = cp[2] + leash.length
     rho_a = float(model.air(z_a))
-    T_lz = (model.body_buoyancy[1] * rho_a / model.buoyancy_reference_density
-            - model.body_mass[1] * g - leash.linear_density * g * leash.length)
-    W_p = model.body_mass[0] * g
+    T_lz = (model.buoyancy(np.array([rho_a, rho_a]))[1] - model.body_weight[1] - leash.linear_density * g * leash.length)
+    W_p = model.body_weight[0]
     if T_lz <= W_p:
         raise StaticsError(f"the aerostat's net lift {T_lz:.0f} N cannot hold the payload "
                            f"({W_p:.0f} N)")
@@ -351,11 +352,21 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
             F = -F_top
         return np.stack(nodes, axis=1), F, np.array(tens).T  # F = -F_top: force on the CP
 
+    aero_q = []  # a streamlined aerostat's attitude at the leash top (Section 5.4.1)
+
+    def aerostat_force(top):
+        if scn.streamlined is None:
+            return _body_forces(model, top, 1)
+        q = streamlined.attitude(model, top)
+        aero_q[:] = [q]
+        return streamlined.external_load(model, top, matrix_from_quat(q))[0]
+
     def leash_profile(z_guess_shift):
-        """Block D6: march the leash down from the aerostat; shift so its lower end is the CP."""
+        """Block D6: march the leash down from the aerostat (its attachment point, for a
+        streamlined one); shift so its lower end is the CP."""
         top = cp + z_guess_shift
         for _ in range(20):
-            F = _body_forces(model, top, 1)
+            F = aerostat_force(top)
             p = top.copy()
             nodes = [p]
             tens = []
@@ -464,6 +475,12 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
         X[model.tether_nodes[i, 1:-1]] = nodes[i, 1:-1]
     X[model.payload] = cp
     X[model.leash_nodes[1:]] = leash_nodes[1:]
+    attitudes = None
+    if aero_q:  # the leash's top is the attachment; the node is the centre of mass
+        j, rn = streamlined.aerostat_node(model)
+        X[model.aerostat] -= matrix_from_quat(aero_q[0]) @ rn.aero.leash_attachment
+        attitudes = tuple(aero_q[0] if k == j else np.array([1.0, 0, 0, 0])
+                          for k in range(len(model.rigid)))
     l0 = model.equal_segment_lengths(L0)
     seg_t = np.empty(model.n_segments)
     seg_t[model.tether_segments] = tens
@@ -475,4 +492,5 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
         top_tensions=np.linalg.norm(F_cp, axis=1),
         leash_tension=float(np.linalg.norm(F_leash)),
         details={"inner_iterations": inner_total, "no_wind_iterations": it_b,
-                 "block_solver": solver, "no_wind_objective": None if solver == "newton" else objective})
+                 "block_solver": solver, "no_wind_objective": None if solver == "newton" else objective},
+        attitudes=attitudes)

@@ -49,8 +49,11 @@ def refine(model: SystemModel, start: Equilibrium, tol: float | None = None) -> 
                else [np.asarray(q, float) for q in start.attitudes])
     n_pos = 3 * int(free.sum())
     # A body with every attachment at its centre feels no moment: its attitude is free, and is
-    # neither an unknown nor balanced.
-    turning = [j for j, rn in enumerate(model.rigid) if np.any(rn.body.attachments)]
+    # neither an unknown nor balanced. A streamlined aerostat's attitude is held at the start's
+    # when the statics takes its pitch from Eq. 5.10 (the thesis' approximation, Section 5.4.1).
+    hold = model.scenario.statics.aerostat_pitch == "eq5.10"
+    turning = [j for j, rn in enumerate(model.rigid)
+               if np.any(rn.body.attachments) and not (hold and rn.aero is not None)]
 
     def unpack(x):
         X = np.empty((model.n_free, 3))
