@@ -3,7 +3,8 @@
 The .msg files come from the installed ROS 2 interface packages (the PyPI wheels or an apt
 install put them in <prefix>/share/<pkg>/msg/). The schema text follows what rosbag2 writes:
 the root definition verbatim, then each dependency depth-first once, each after a line of 80
-'=' and 'MSG: pkg/Type'. Encoding uses mcap_ros2's dynamic CDR serializer.
+'=' and 'MSG: pkg/Type'. Encoding uses a layout precomputed per type (``io.cdr``), byte-identical
+to mcap_ros2's dynamic CDR serializer, which decodes and is the reference.
 """
 
 from __future__ import annotations
@@ -94,10 +95,20 @@ def schema_text(type_name: str) -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def encoder(type_name: str):
+def reference_encoder(type_name: str):
+    """mcap_ros2's dynamic CDR serializer of 'pkg/msg/Type' (walks the definition per message)."""
     from mcap_ros2._dynamic import serialize_dynamic
 
     return serialize_dynamic(type_name, schema_text(type_name))[type_name]
+
+
+@functools.lru_cache(maxsize=None)
+def encoder(type_name: str):
+    """The CDR encoder of 'pkg/msg/Type': the precomputed layout of ``io.cdr`` (the same bytes
+    as the reference, which it falls back to for what it does not handle)."""
+    from lar_sim.io.cdr import FastEncoder
+
+    return FastEncoder(type_name, schema_text(type_name), reference_encoder(type_name))
 
 
 @functools.lru_cache(maxsize=None)
