@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lar_sim.physics.rigid_body import _frozen
+from lar_sim.physics.rotations import cross
 from lar_sim.scenario import Streamlined
 
 
@@ -51,7 +52,7 @@ class StreamlinedAerostat:
                 r = math.radians(roll)
                 span = np.array([0.0, -math.sin(r), math.cos(r)])  # +Z turned by roll about X
                 cps.append(np.array([part.cp_x, 0.0, d.axis_z]) + part.cp_radius * span)
-                normals.append(np.cross([1.0, 0.0, 0.0], span))
+                normals.append(cross(np.array([1.0, 0.0, 0.0]), span))
                 area.append(part.area)
                 slope.append(part.lift_slope)
                 cd0.append(part.parasite_drag)
@@ -78,10 +79,10 @@ class StreamlinedAerostat:
         the nose M_nose [m^3] (positive nose up) at the total angle of attack alpha [rad]."""
         h = self.data.hull
         pot = h.k3_minus_k1 * h.efficiency * math.sin(2 * alpha)
-        cross = h.crossflow_drag * math.sin(alpha) * abs(math.sin(alpha))
-        n = pot * h.I1 * math.cos(alpha / 2) + cross * h.J1
+        viscous = h.crossflow_drag * math.sin(alpha) * abs(math.sin(alpha))
+        n = pot * h.I1 * math.cos(alpha / 2) + viscous * h.J1
         d = h.axial_drag * h.reference_area * math.cos(alpha) ** 2 - pot * h.I1 * math.sin(alpha / 2)
-        m = -(pot * h.I3 * math.cos(alpha / 2) + cross * h.J2)
+        m = -(pot * h.I3 * math.cos(alpha / 2) + viscous * h.J2)
         return n, d, m
 
     @staticmethod
@@ -98,11 +99,11 @@ class StreamlinedAerostat:
         alpha = self.angle_of_attack(air)
         n, d, _ = self.hull_coefficients(alpha)
         q0 = 0.5 * rho * speed2
-        cross = np.array([0.0, air[1], air[2]])
+        crossflow = np.array([0.0, air[1], air[2]])
         c = math.hypot(air[1], air[2])
         f = np.array([-q0 * d, 0.0, 0.0])
         if c > 1e-12:
-            f += (q0 * n / c) * cross
+            f += (q0 * n / c) * crossflow
         return f
 
     # -- the fins and the bulge --------------------------------------------------------------
@@ -141,12 +142,12 @@ class StreamlinedAerostat:
         f = np.empty_like(points)
         f[0] = self.hull_force(air_at[0], float(rho[0]))
         f[1:] = self.plane_forces(air_at[1:], rho[1:])
-        return f.sum(axis=0), np.cross(points, f).sum(axis=0)
+        return f.sum(axis=0), cross(points, f).sum(axis=0)
 
     def static_moment(self, R: np.ndarray, buoyancy: float) -> np.ndarray:
         """Body-frame moment about the centre of mass of the buoyancy at the centre of buoyancy
         (Eq. 5.12's M_B; the weight acts at the centre of mass)."""
-        return np.cross(self.center_of_buoyancy, R.T @ np.array([0.0, 0.0, buoyancy]))
+        return cross(self.center_of_buoyancy, R.T @ np.array([0.0, 0.0, buoyancy]))
 
     def coefficients(self, alpha: float) -> tuple[float, float]:
         """Section 5.3's whole-vehicle coefficients in a uniform flow at angle of attack alpha
@@ -165,6 +166,6 @@ class StreamlinedAerostat:
         lower = [1 + i for i in range(self.n_fins) if self.plane_cp[i, 2] < self.data.axis_z]
         n_up = f[0] @ body_z + sum(f[i] @ body_z for i in lower)
         nose = np.array([self.data.nose_x, 0.0, self.data.axis_z])
-        m_nose = np.cross(pts - nose, f).sum(axis=0)[1]  # about +Y (left): positive nose down
+        m_nose = cross(pts - nose, f).sum(axis=0)[1]  # about +Y (left): positive nose down
         S = self.data.volume ** (2.0 / 3.0)
         return -n_up / S, -m_nose / (S * self.data.length)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lar_sim.physics.model import SystemModel
-from lar_sim.physics.rotations import matrix_from_quat, quat_rate
+from lar_sim.physics.rotations import cross, matrix_from_quat, quat_rate
 
 
 @dataclass
@@ -82,7 +82,7 @@ def _offsets(model: SystemModel, attitude):
     for rn, (q, w) in zip(model.rigid, attitude):
         R = matrix_from_quat(q)
         r = rn.body.attachments @ R.T
-        out.append((R, r, np.cross(R @ w, r)))
+        out.append((R, r, cross(R @ w, r)))
     return out
 
 
@@ -170,7 +170,7 @@ def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None)
     moments = []
     for j, (rn, (R, r, _)) in enumerate(zip(model.rigid, offs)):
         f_att = rn.attach_tension @ tension + rn.attach_load @ load  # forces at the attachments
-        M = R.T @ np.cross(r, f_att).sum(axis=0)  # Eq. 4.14, body frame
+        M = R.T @ cross(r, f_att).sum(axis=0)  # Eq. 4.14, body frame
         if rn.aero is not None:
             w = attitude[j][1] if attitude else np.zeros(3)
             f_aero, m_aero = streamlined_loads(model, rn, t, X[rn.node], V[rn.node], R, w, wind,
@@ -193,7 +193,7 @@ def streamlined_loads(model: SystemModel, rn, t: float, x, v, R, w, wind, rho_cm
     pts = aero.points(air_cm)
     world = x + pts @ R.T
     u = wind.velocity(t, world, [station] * len(pts))
-    air = (u - v) @ R - np.cross(w, pts)  # relative air velocity at each point, body frame
+    air = (u - v) @ R - cross(w, pts)  # relative air velocity at each point, body frame
     rho = model.air(world[:, 2])
     f_body, m_body = aero.aerodynamic_wrench(air, rho, pts)
     buoyancy = float(model.buoyancy(np.array([rho_cm, rho_cm]))[1])
@@ -221,7 +221,7 @@ def rhs(model: SystemModel, t: float, y: np.ndarray, inp: StepInputs, wind) -> n
             m = 1.0 / inp.inv_mass[rn.node, 0]
             A[rn.node] = R @ ((R.T @ F[rn.node]) / (m + rn.aero.added_mass))
         # Eq. 4.13 / 5.11: (I + I_a) dw/dt + w x I w = M (no added inertia in the gyroscopic term)
-        turning += [quat_rate(q, w), rn.body._J_inv @ (M - np.cross(w, rn.body.inertia @ w))]
+        turning += [quat_rate(q, w), rn.body._J_inv @ (M - cross(w, rn.body.inertia @ w))]
     return np.concatenate([V.ravel(), A.ravel()] + turning)
 
 

@@ -15,6 +15,14 @@ import numpy as np
 from lar_sim.physics.geometry import rotation_zyx, rotation_zyz
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (length 3), broadcasting: np.cross without its axis handling,
+    which costs ten times the arithmetic for the few vectors of the right-hand side."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a * b (scalar first)."""
     aw, ax, ay, az = a

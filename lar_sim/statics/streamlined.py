@@ -68,8 +68,13 @@ def pitch(model: SystemModel, top: np.ndarray) -> float:
     of the pitching moment about the attachment (statics.aerostat_pitch)."""
     _, rn = aerostat_node(model)
     if model.scenario.statics.aerostat_pitch == "eq5.10":
-        x = top - rotation(model, eq_5_10(0.0)) @ rn.aero.leash_attachment
-        return eq_5_10(float(model.mean_wind.speed_at(x[2])))
+        theta = eq_5_10(0.0)
+        for _ in range(50):  # the wind at the centre of mass, which the pitch moves a little
+            x = top - rotation(model, theta) @ rn.aero.leash_attachment
+            theta, last = eq_5_10(float(model.mean_wind.speed_at(x[2]))), theta
+            if abs(theta - last) < 1e-12:
+                break
+        return theta
 
     def moment(theta_deg):
         return float(external_load(model, top, rotation(model, theta_deg))[1][1])

@@ -1,0 +1,153 @@
+"""The TCOM 71M streamlined aerostat (thesis Chapter 5): its aerodynamic coefficients, its
+trim, the statics' pitch against Table 5.6, and the dynamics holding and reaching that trim."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lar_sim import scenario, statics
+from lar_sim.errors import ScenarioError
+from lar_sim.physics import dynamics
+from lar_sim.physics.model import build
+from lar_sim.physics.rotations import matrix_from_quat, zyx_from_matrix
+from lar_sim.simulation.stepping import Simulation
+from lar_sim.statics import streamlined
+
+TCOM = {"aerostat.model": "tcom71m"}
+# Table 5.6: steady pitch [deg] at U_g 10, 8, 6, 4 m/s for zenith 0, 30, 60 deg
+TABLE_5_6 = {10.0: (-7.70, -7.70, -7.63), 8.0: (-7.40, -7.40, -7.35),
+             6.0: (-7.13, -7.13, -7.10), 4.0: (-6.91, -6.91, -6.90)}
+
+
+def tcom_model(**over):
+    return build(scenario.load("triple_sphere").with_overrides(**{**TCOM, **over}))
+
+
+def pitch_deg(q) -> float:
+    return math.degrees(zyx_from_matrix(matrix_from_quat(q))[1])
+
+
+@pytest.fixture(scope="module")
+def aero():
+    return tcom_model().rigid[-1].aero
+
+
+def test_normal_force_slope_and_sign(aero):
+    """C_n is odd in alpha, negative for nose up (an upward force, [36]'s downward-positive
+    sign), with the slope of Eq. 5.1 plus the two 45-deg fins (each sees alpha cos 45 and
+    lifts cos 45 of it vertically, and its parasite drag along the flow has that normal part
+    too): -(2 (k3 - k1) eta_k I1 + (C_L_alpha + C_D0) S_fin) / volume^(2/3)."""
+    d = aero.data
+    slope = -(2 * d.hull.k3_minus_k1 * d.hull.efficiency * d.hull.I1
+              + (d.fins.lift_slope + d.fins.parasite_drag) * d.fins.area) / d.volume ** (2 / 3)
+    h = 1e-4
+    fd = (aero.coefficients(h)[0] - aero.coefficients(-h)[0]) / (2 * h)
+    assert fd == pytest.approx(slope, rel=1e-4)
+    for deg in (5.0, 10.0, 20.0):
+        a = math.radians(deg)
+        assert aero.coefficients(a)[0] < 0
+        assert aero.coefficients(a)[0] == pytest.approx(-aero.coefficients(-a)[0], rel=1e-9)
+
+
+def test_hull_centre_of_pressure_is_eq_5_4_fit_of_eq_5_3(aero):
+    """Eq. 5.5 places the hull's normal force (Eq. 5.1, upward for nose up) at Eq. 5.4's fit
+    of x_cp = M_nose / N_h ahead of its origin: the moment it gives about that origin is Eq. 5.3's
+    within the fit's error (measured 1-5 % over 2-20 deg with l = 71 m). The thesis writes that
+    origin as 34 m while the nose is at 31.3 m (Section 5.2.2.2); kept as written, the hull's
+    moment about the centre of mass is 2.7 N_h larger than Eq. 5.3 would give."""
+    for deg in (2.0, 5.0, 10.0, 15.0, 20.0):
+        a = math.radians(deg)
+        air = np.array([-math.cos(a), 0.0, math.sin(a)])
+        f = aero.hull_force(air, 2.0)  # q0 = 1
+        n, _, m = aero.hull_coefficients(a)
+        assert f[2] == pytest.approx(n, rel=1e-12)
+        x_cp = aero.hull_cp(a)[0] - aero.data.hull.cp_origin
+        assert n * x_cp == pytest.approx(m, rel=0.06)
+
+
+def test_fins_restore_pitch(aero):
+    """The fins, far behind the centre of mass, pitch a nose-up aerostat back down: the moment
+    of the planes alone about the centre of mass is nose down (positive about +Y)."""
+    a = math.radians(8.0)
+    air = np.repeat(np.array([[-math.cos(a), 0.0, math.sin(a)]]), len(aero.plane_cp), axis=0)
+    f = aero.plane_forces(air, np.full(len(air), 2.0))
+    m = np.cross(aero.plane_cp, f).sum(axis=0)
+    assert m[1] > 0
+    assert abs(m[0]) < 1e-9 and abs(m[2]) < 1e-9  # the inverted Y is symmetric in Y
+
+
+def test_no_wind_trim_is_the_buoyancy_and_weight_balance():
+    """Without wind only buoyancy (at the centre of buoyancy) and weight (at the centre of mass)
+    turn the aerostat about its leash attachment: tan(nose-up pitch) = (B xB - W xW) /
+    (B zB - W zW), offsets from the attachment (Sections 5.2.2.3, 5.2.3)."""
+    m = tcom_model(**{"wind.speed": 0.0})
+    d = m.rigid[-1].aero.data
+    p, b = np.array(d.leash_attachment), np.array(d.center_of_buoyancy)
+    B, W = d.helium_lift, d.weight
+    xb, zb = (b - p)[[0, 2]]
+    xw, zw = (-p)[[0, 2]]
+    expected = -math.degrees(math.atan((B * xb - W * xw) / (B * zb - W * zw)))
+    assert streamlined.pitch(m, np.array([0.0, 0.0, 600.0])) == pytest.approx(expected, abs=1e-7)
+
+
+def test_statics_pitch_reproduces_table_5_6():
+    """The moment-balanced statics pitch of all twelve cases of Table 5.6 within +-0.3 deg
+    (measured: within 0.25 deg), with the aerostat at the thesis' altitudes (623, 556, 373 m);
+    and statics.aerostat_pitch eq5.10 takes Eq. 5.10 at the aerostat's wind (Eq. 5.9)."""
+    base = scenario.load("triple_sphere")
+    worst = 0.0
+    for speed, row in TABLE_5_6.items():
+        for za, thesis, z_thesis in zip((0.0, 30.0, 60.0), row, (623.0, 556.0, 373.0)):
+            m = build(base.with_overrides(**TCOM, **{"wind.speed": speed,
+                                                     "pointing.zenith_deg": za}))
+            eq = statics.equilibrium(m)
+            worst = max(worst, abs(pitch_deg(eq.attitudes[-1]) - thesis))
+            assert eq.positions[m.aerostat][2] == pytest.approx(z_thesis, abs=1.0)
+            assert eq.details["residual_moment"] < 1e-6
+    print(f"Table 5.6: largest pitch difference {worst:.3f} deg")
+    assert worst <= 0.3
+    m = tcom_model(**{"statics.aerostat_pitch": "eq5.10", "pointing.zenith_deg": 60.0})
+    eq = statics.equilibrium(m)
+    u = float(m.mean_wind.speed_at(eq.positions[m.aerostat][2]))
+    assert u == pytest.approx(10.0 * (eq.positions[m.aerostat][2] / 500.0) ** 0.19)  # Eq. 5.9
+    assert pitch_deg(eq.attitudes[-1]) == pytest.approx(streamlined.eq_5_10(u), abs=1e-9)
+
+
+def _run(m, eq, seconds):
+    sim = Simulation(m, eq)
+    for _ in range(round(seconds / sim.period)):
+        sim.advance()
+    return sim
+
+
+def test_dynamics_hold_the_moment_balanced_equilibrium():
+    """Started from the refined statics, the 6-DOF aerostat and the whole system stay put:
+    the equilibrium of the statics is the dynamics' own (5 s, drift below 1e-6 m, 1e-6 deg)."""
+    m = tcom_model()
+    eq = statics.equilibrium(m)
+    sim = _run(m, eq, 5.0)
+    X = dynamics.split(m, sim.data.y)[0]
+    assert np.max(np.linalg.norm(X - eq.positions, axis=1)) < 1e-6
+    q = dynamics.attitudes(m, sim.data.y)[-1][0]
+    assert abs(pitch_deg(q) - pitch_deg(eq.attitudes[-1])) < 1e-6
+
+
+def test_dynamics_from_eq_5_10_settle_at_the_moment_balance():
+    """The thesis' start (pitch from Eq. 5.10, moments not balanced) is not an equilibrium: the
+    dynamics pitch the aerostat toward the moment-balanced pitch and reach it within 0.01 deg
+    in 30 s (measured: 0.002 deg; the pitch mode is slow and lightly damped)."""
+    m_thesis = tcom_model(**{"statics.aerostat_pitch": "eq5.10"})
+    start = statics.equilibrium(m_thesis)
+    target = pitch_deg(statics.equilibrium(tcom_model()).attitudes[-1])
+    assert abs(pitch_deg(start.attitudes[-1]) - target) > 0.1
+    sim = _run(m_thesis, start, 30.0)
+    q = dynamics.attitudes(m_thesis, sim.data.y)[-1][0]
+    print(f"pitch {pitch_deg(start.attitudes[-1]):.3f} -> {pitch_deg(q):.3f} deg "
+          f"(moment balance {target:.3f})")
+    assert abs(pitch_deg(q) - target) < 0.01
+
+
+def test_unknown_aerostat_model_is_refused():
+    with pytest.raises(ScenarioError, match="aerostat.model"):
+        scenario.load("triple_sphere").with_overrides(**{"aerostat.model": "zeppelin"})
