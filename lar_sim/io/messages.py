@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lar_sim.physics.rotations import matrix_from_quat
+
 from lar_sim.simulation.repointing import Repointing
 from lar_sim.simulation.slew import SlewPath
 
@@ -72,8 +74,9 @@ def pose_stamped(t: float, p, frame: str = FRAME, q=(1.0, 0.0, 0.0, 0.0)) -> dic
                                                          "z": float(q[3]), "w": float(q[0])}}}
 
 
-def twist_stamped(t: float, v) -> dict:
-    return {"header": header(t), "twist": {"linear": vec(v), "angular": vec((0, 0, 0))}}
+def twist_stamped(t: float, v, w=(0.0, 0.0, 0.0)) -> dict:
+    """geometry_msgs/TwistStamped: velocity and angular velocity, both in the world frame."""
+    return {"header": header(t), "twist": {"linear": vec(v), "angular": vec(w)}}
 
 
 def vector3_stamped(t: float, v) -> dict:
@@ -102,9 +105,12 @@ def _rgba(c) -> dict:
     return {"r": float(c[0]), "g": float(c[1]), "b": float(c[2]), "a": float(c[3])}
 
 
-def _marker(t, ns, mid, mtype, scale, color, points=None, position=(0, 0, 0), colors=None):
+def _marker(t, ns, mid, mtype, scale, color, points=None, position=(0, 0, 0), colors=None,
+            q=(1.0, 0.0, 0.0, 0.0)):
     return {"header": header(t), "ns": ns, "id": mid, "type": mtype, "action": 0,
-            "pose": {"position": vec(position), "orientation": {"w": 1.0}},
+            "pose": {"position": vec(position),
+                     "orientation": {"x": float(q[1]), "y": float(q[2]), "z": float(q[3]),
+                                     "w": float(q[0])}},
             "scale": vec(scale), "color": _rgba(color),
             "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False,
             "points": [vec(p) for p in (points if points is not None else [])],
@@ -123,10 +129,20 @@ def tension_colour(fraction: float) -> tuple:
 def markers(t: float, meas, model) -> dict:
     """/lar/markers (frame ``world``, RViz/Foxglove): each tether and the leash as a line strip
     through its nodes, each vertex coloured by the tension of the segment below it against the
-    allowed one (``statics.max_strain`` x EA); the aerostat and the payload as spheres to scale;
-    the desired CP as a small white sphere; the winches as cubes (red when failed)."""
+    allowed one (``statics.max_strain`` x EA); the aerostat and the payload as spheres to scale
+    (a streamlined aerostat as its hull's ellipsoid, turned with it, the leash ending on its
+    attachment); the desired CP as a small white sphere; the winches as cubes (red when failed)."""
     scn = model.scenario
     P = meas.node_positions
+    hull = (scn.aerostat.diameter,) * 3
+    centre = P[model.leash_nodes[-1]]
+    if scn.streamlined is not None:
+        d = scn.streamlined
+        R = matrix_from_quat(meas.aerostat_attitude)
+        hull = (d.length, d.length / 3.3, d.length / 3.3)  # fineness ratio 3.3 (Table 5.1)
+        P = P.copy()
+        P[model.aerostat] = centre + R @ np.array(d.leash_attachment)
+        centre = centre + R @ np.array([d.nose_x - d.length / 2, 0.0, d.axis_z])
     limit = scn.statics.max_strain * np.where(model.seg_cable >= 0, scn.tether.axial_stiffness,
                                               scn.leash.axial_stiffness)
     frac = meas.segment_tensions / limit
@@ -139,8 +155,8 @@ def markers(t: float, meas, model) -> dict:
     ms = [strip("tethers", i, model.tether_nodes[i], model.tether_segments[i])
           for i in range(model.n_tethers)]
     ms.append(strip("leash", 0, model.leash_nodes, model.leash_segments))
-    ms.append(_marker(t, "aerostat", 0, 2, (scn.aerostat.diameter,) * 3, _COLORS["aerostat"],
-                      position=P[model.leash_nodes[-1]]))
+    ms.append(_marker(t, "aerostat", 0, 2, hull, _COLORS["aerostat"], position=centre,
+                      q=meas.aerostat_attitude))
     ms.append(_marker(t, "payload", 0, 2, (scn.payload.diameter,) * 3, _COLORS["payload"],
                       position=P[model.leash_nodes[0]]))
     ms.append(_marker(t, "setpoint", 0, 2, (2.0, 2.0, 2.0), (1.0, 1.0, 1.0, 0.8),
@@ -257,9 +273,9 @@ def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:
     t = meas.t
     out = [
         (*PAYLOAD_POSE, pose_stamped(t, meas.payload_position, q=meas.payload_attitude)),
-        (*AEROSTAT_POSE, pose_stamped(t, meas.aerostat_position)),
+        (*AEROSTAT_POSE, pose_stamped(t, meas.aerostat_position, q=meas.aerostat_attitude)),
         (*PAYLOAD_TWIST, twist_stamped(t, meas.payload_velocity)),
-        (*AEROSTAT_TWIST, twist_stamped(t, meas.aerostat_velocity)),
+        (*AEROSTAT_TWIST, twist_stamped(t, meas.aerostat_velocity, meas.aerostat_angular_velocity)),
         (*WINCH_STATE, {"header": header(t), "name": winch_names(names, meas.failed),
                         "position": [float(x) for x in meas.lengths],
                         "velocity": [float(x) for x in meas.reel_rates],

@@ -16,6 +16,7 @@ import numpy as np
 
 from lar_sim.errors import ScenarioError, SimulationError
 from lar_sim.physics import dynamics
+from lar_sim.physics.rotations import matrix_from_quat
 from lar_sim.physics.environment import WindField
 from lar_sim.physics.geometry import cp_error, focal_plane_basis, pointing_of
 from lar_sim.physics.model import SystemModel
@@ -164,6 +165,8 @@ class Measurement:
     slack_segments: int
     node_positions: np.ndarray  # (n_ext, 3)
     payload_attitude: np.ndarray  # unit quaternion (w, x, y, z), identity for a point payload
+    aerostat_attitude: np.ndarray  # unit quaternion (w, x, y, z), identity for the sphere
+    aerostat_angular_velocity: np.ndarray  # inertial frame [rad/s], zero for the sphere
     failed: np.ndarray  # (n_t,) bool: the tether is cut, its winch stopped
     segment_tensions: np.ndarray  # (n_seg,) tension + Eq. 4.3 damping of every segment [N]
     cp_desired: np.ndarray  # the CP setpoint the error is measured against
@@ -272,7 +275,10 @@ class Simulation:
         pts = X[[m.payload, m.aerostat]]
         wind = self.wind.velocity(d.t, pts, ids=[m.n_segments, m.n_segments + 1])
         winch_t = f[self.lower]
-        q = att[0][0].copy() if att else np.array([1.0, 0.0, 0.0, 0.0])
+        turning = {rn.node: a for rn, a in zip(m.rigid, att)}
+        unrotated = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+        q, _ = turning.get(m.payload, unrotated)
+        qa, wa = turning.get(m.aerostat, unrotated)
         w = d.winch
         return Measurement(
             t=d.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),
@@ -286,7 +292,8 @@ class Simulation:
             cp_error=cp_error(X[m.payload], d.cp_desired, d.basis),
             winch_power=-winch_t * w.rate, holding=w.holding.copy(),
             slack_segments=int(np.sum((length <= d.l0) & (d.alive > 0))),
-            node_positions=m.extended(X), payload_attitude=q, failed=w.failed.copy(),
+            node_positions=m.extended(X), payload_attitude=q.copy(), aerostat_attitude=qa.copy(),
+            aerostat_angular_velocity=matrix_from_quat(qa) @ wa, failed=w.failed.copy(),
             segment_tensions=f, cp_desired=d.cp_desired.copy())
 
     # -- events --------------------------------------------------------------------------------

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lar_sim.physics.rotations import matrix_from_quat, zyx_from_matrix
+
 from lar_sim.errors import LogError, OutputError
 from lar_sim.io import messages as msgs
 from lar_sim.io.mcap_log import open_reader, read_messages, read_metadata
@@ -65,8 +67,8 @@ def load_run(path) -> dict:
                 if name.endswith(msgs.FAILED_SUFFIX) and i not in failures:
                     failures[i] = t
         elif topic in ("/lar/aerostat/pose", "/lar/payload/pose"):
-            p = m.pose.position
-            rows[topic].append((t, p.x, p.y, p.z))
+            p, q = m.pose.position, m.pose.orientation
+            rows[topic].append((t, p.x, p.y, p.z, q.w, q.x, q.y, q.z))
         elif topic == "/lar/winches/power":
             rows[topic].append((t, *m.data))
         else:
@@ -245,10 +247,16 @@ def _write_figures(plt, out_dir: Path, run: dict, s: dict) -> list[str]:
     written = ["cp_error.png", "tensions.png"]
     if "aerostat_pose" in d:
         a = d["aerostat_pose"]
-        _series_figure(plt, out_dir / "aerostat.png", a[:, 0], a[:, 1:] - a[0, 1:],
+        _series_figure(plt, out_dir / "aerostat.png", a[:, 0], a[:, 1:4] - a[0, 1:4],
                        [f"{lab} - {a[0, 1 + k]:.1f} m" for k, lab in enumerate("xyz")],
                        "aerostat displacement [m]")
         written.append("aerostat.png")
+        if np.ptp(a[:, 4:8], axis=0).max() > 0:  # a 6-DOF aerostat turns (Figs. 5.12, 5.16)
+            angles = np.degrees([zyx_from_matrix(matrix_from_quat(q)) for q in a[:, 4:8]])
+            _series_figure(plt, out_dir / "aerostat_attitude.png", a[:, 0], angles[:, [2, 1, 0]],
+                           ["roll phi", "pitch theta (negative: nose up)", "yaw psi"],
+                           "aerostat attitude, Z-Y-X set of Chapter 2 [deg]")
+            written.append("aerostat_attitude.png")
     if "winches_power" in d:
         p = d["winches_power"]
         _series_figure(plt, out_dir / "power.png", p[:, 0], p[:, 1:] / 1e3, names,
