@@ -194,6 +194,10 @@ def cmd_validate(args) -> int:
 
     if args.six:
         return main_compare(args.seeds, args.duration, args.out)
+    if args.tcom:
+        from lar_sim.tools.validate_tcom import main_tcom
+
+        return main_tcom(args.seeds, args.duration, args.out)
     return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale,
                          args.exceedance_probability, args.zenith)
 
@@ -324,6 +328,9 @@ def parser() -> argparse.ArgumentParser:
                    "(JSON) and the distribution over seeds (PNG) here")
     s.add_argument("--six", action="store_true", help="instead: Table 4.4, the six-tether system "
                    "beside the three-tether one on the same seeds (--seeds, --duration, --out)")
+    s.add_argument("--tcom", action="store_true", help="instead: Chapter 5, the TCOM 71M "
+                   "(Fig. 5.8, Tables 5.6 and 5.7) beside the sphere on the same seeds (--seeds, "
+                   "--duration, --out)")
     s.set_defaults(func=cmd_validate)
 
     s = sub.add_parser("sweep", help="every combination of a spec's scenarios, pointings, gains, "

@@ -63,7 +63,7 @@ def run_one(run: Run) -> dict:
                        progress=False)
         s = summarize_run(load_run(path))
     res.update({k: v for k, v in s.items()
-                if k.startswith(("max_error", "response_per", "winch_power", "tension_"))})
+                if k.startswith(("max_error", "response_per", "winch_power", "tension_", "aerostat_"))})
     res["wall_seconds"] = time.perf_counter() - t0
     return res
 

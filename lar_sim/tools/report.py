@@ -161,6 +161,9 @@ def summarize_run(run: dict) -> dict:
     }
     if "winches_power" in d:
         res["winch_power_max"] = float(d["winches_power"][:, 1:].max())
+    if "aerostat_pose" in d:  # the aerostat's sideways excursion (Section 5.5: its y displacement)
+        a = d["aerostat_pose"]
+        res["aerostat_max_y_displacement"] = float(np.max(np.abs(a[:, 2] - a[0, 2])))
     sp = gust_response(d)
     if sp is not None:
         f, _, _, H = sp

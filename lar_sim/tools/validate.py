@@ -232,27 +232,37 @@ def compare_systems(seeds: int = 10, duration: float = 300.0, workers: int = 2,
 
 def plot_systems(runs: list, path) -> None:
     """Max CP error per seed, three vs six tethers, open and controlled, beside Table 4.4."""
+    plot_side_by_side(runs, path, TABLE_4_4, ((SYSTEMS[0], "3"), (SYSTEMS[1], "6")),
+                      "Table 4.4 (six tethers)")
+
+
+def plot_side_by_side(runs: list, path, table: dict, systems: tuple, thesis_label: str) -> None:
+    """Max CP error per seed of two systems ((name, tag) each; the thesis figures ``table``,
+    {zenith: {"open"|"ctrl": (in plane, out of plane)}}, belong to the second), open and
+    controlled, one panel per zenith."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), squeeze=False)
-    for ax, za in zip(axes[0], sorted(TABLE_4_4)):
+    fig, axes = plt.subplots(1, len(table), figsize=(13, 4.8), squeeze=False)
+    for ax, za in zip(axes[0], sorted(table)):
         data, labels, thesis = [], [], []
         for mode, control in (("open", False), ("ctrl", True)):
             for j, key in enumerate(("in_focal_plane", "out_of_focal_plane")):
-                for sys_ in SYSTEMS:
+                for sys_, tag in systems:
                     rs = [r for r in runs if r["zenith"] == za and r["control"] == control
                           and r["system"] == sys_]
                     data.append([r[f"max_error_{key}_after_ramp"] for r in rs])
-                    labels.append(f"{mode} {'in' if j == 0 else 'out'}\n{'3' if sys_ == SYSTEMS[0] else '6'}")
-                    thesis.append(TABLE_4_4[za][mode][j] if sys_ == "six_redundant" else None)
+                    labels.append(f"{mode} {'in' if j == 0 else 'out'}\n{tag}")
+                    thesis.append(table[za][mode][j] if sys_ == systems[1][0] else None)
         ax.boxplot(data)
         ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=8)
+        first = True
         for j, v in enumerate(thesis):
             if v is not None:
-                ax.plot(j + 1, v, "r*", ms=11, label="Table 4.4 (six tethers)" if j == 1 else None)
+                ax.plot(j + 1, v, "r*", ms=11, label=thesis_label if first else None)
+                first = False
         ax.set_yscale("log")
         ax.set_title(f"zenith {za:g}, azimuth 0: max CP error after the gain ramp, "
                      f"{len(data[0])} seeds")
@@ -277,17 +287,24 @@ def write_outputs(out, table: str, runs: list, names: tuple, plot) -> None:
     print(f"table, runs and plot in {d}")
 
 
-def main_compare(seeds: int, duration: float, out=None) -> int:
-    """``lar-sim validate --six``: the table of compare_systems, its runs and plot in ``out``."""
-    c = turbulent_case().controller
+def comparison_args(seeds: int, duration: float, out, system: str = "triple_sphere"):
+    """Check a side-by-side comparison's --seeds, --duration (a window after the gain ramp of
+    ``system``'s controller) and --out before any work; the output folder, or None."""
+    c = turbulent_case(system=system).controller
     t_ctrl = c.start_delay + c.gain_ramp_time
     if seeds < 1 or not (math.isfinite(duration) and duration >= t_ctrl + MIN_WINDOW):
         raise UsageError(f"--seeds must be >= 1 and --duration >= {t_ctrl + MIN_WINDOW:g} s, got "
                          f"{seeds} and {duration}")
-    if out is not None:
-        from lar_sim.io.outputs import check_output_dir
+    if out is None:
+        return None
+    from lar_sim.io.outputs import check_output_dir
 
-        out = check_output_dir(out)
+    return check_output_dir(out)
+
+
+def main_compare(seeds: int, duration: float, out=None) -> int:
+    """``lar-sim validate --six``: the table of compare_systems, its runs and plot in ``out``."""
+    out = comparison_args(seeds, duration, out)
     runs: list = []
     table = print_table(compare_systems(seeds, duration, runs=runs))
     print(table)
