@@ -18,12 +18,22 @@ attachment maps as CSR arrays of the model's own. What it computes:
 * the wind: the Eq. 3.17 mean profile (position-dependent, so evaluated at each stage's points)
   plus the precomputed gust series of ``GustField`` (position-independent: the stations are
   fixed), interpolated in time inside the kernel exactly as ``GustField.at`` does;
+* the streamlined TCOM 71M aerostat of Chapter 5 (dynamics.streamlined_loads): the hull
+  (Eq. 5.1-5.3) at its Eq. 5.5 centre of pressure, whose angle of attack is the air's at the
+  centre of mass, the three fins and the bulge as lifting planes (Eq. 5.6, 5.7), each at its
+  centre of pressure with the air there (the mean profile at its height plus the aerostat
+  station's gust, less v + omega x r) and the density at its height; the buoyancy moment about
+  the centre of mass (Eq. 5.12's M_B), the body-frame added mass (Eq. 5.11), and in Euler's
+  equation of every rigid body the gyroscopic term of the inertia without the added inertia.
+  Its parameters are packed for every model (empty without it), so one compiled
+  specialisation serves the sphere and the TCOM;
 * the ground clamp of a cut tether's nodes, and the winch plan (``Winches.plan``'s arithmetic).
 
 The operations follow the numpy reference's order, so a right-hand side agrees to round-off
 (the reference's BLAS products and numpy's vectorised power may round differently, a few
 ulps) and 60 s closed-loop trajectories to below a nanometre (test/test_kernel.py). The cost
-left is mostly the two pow calls per point (air density, Eq. 3.17 profile) of each evaluation.
+left is mostly the two pow calls per point (air density, Eq. 3.17 profile) of each evaluation
+(the TCOM adds five centres of pressure, two more each).
 
 The JIT cache must work for a read-only installed package: unless NUMBA_CACHE_DIR is set, it is
 set here, before numba is imported, to ``$XDG_CACHE_HOME/lar_sim/numba`` (``~/.cache/...``).
@@ -194,7 +204,7 @@ def _gather(p, y, with_velocity, P, U, G, Gv, R, r, rv):
         for c in range(3):
             G[2 * ns + j, c] = P[n, c]
             Gv[2 * ns + j, c] = U[n, c]
-    nb = p.J.shape[0]
+    nb = p.J_inv.shape[0]
     if nb == 0:
         return
     base = 6 * nf
@@ -220,6 +230,156 @@ def _gather(p, y, with_velocity, P, U, G, Gv, R, r, rv):
     # G += attach_gather @ r (the reference adds body by body: the same sums for one body)
     _csr_rows(_ag_ptr, _ag_idx, _ag_val, r, G, True)
     _csr_rows(_ag_ptr, _ag_idx, _ag_val, rv, Gv, True)
+
+
+@_jit(inline=True)
+def _wind(p, z, e, gi, gw):
+    """The air velocity at height z with gust station e's gust (WindField.velocity): the
+    Eq. 3.17 mean profile plus the gust series interpolated at (gi, gw) as GustField.at."""
+    hz = min(max(z, 0.0), p.wind_zg)
+    sp = p.wind_speed * (hz * (1.0 / p.wind_zg)) ** p.wind_exp
+    d = p.wind_dir
+    u0 = sp * d[0]
+    u1 = sp * d[1]
+    u2 = sp * d[2]
+    if p.has_gusts:
+        g = p.gusts
+        u0 = u0 + (g[gi, e, 0] + gw * (g[gi + 1, e, 0] - g[gi, e, 0]))
+        u1 = u1 + (g[gi, e, 1] + gw * (g[gi + 1, e, 1] - g[gi, e, 1]))
+        u2 = u2 + (g[gi, e, 2] + gw * (g[gi + 1, e, 2] - g[gi, e, 2]))
+    return u0, u1, u2
+
+
+@_jit(inline=True)
+def _hull_force(h, q0, q1, q2, rho):
+    """StreamlinedAerostat.hull_force: the hull's body-frame force for the relative air
+    (q0, q1, q2) at its centre of pressure, the normal force along the cross-flow (Eq. 5.1)
+    and the axial force aft (Eq. 5.2) at the total angle of attack. ``h`` is ``_HULL``."""
+    s2 = q0 * q0 + q1 * q1 + q2 * q2
+    if s2 < 1e-18:
+        return 0.0, 0.0, 0.0
+    c = math.hypot(q1, q2)
+    alpha = math.atan2(c, -q0)
+    pot = h[0] * h[1] * math.sin(2 * alpha)
+    sa = math.sin(alpha)
+    viscous = h[2] * sa * abs(sa)
+    n = pot * h[5] * math.cos(alpha / 2) + viscous * h[7]
+    d = h[3] * h[4] * math.cos(alpha) ** 2 - pot * h[5] * math.sin(alpha / 2)
+    qd = 0.5 * rho * s2
+    f1 = 0.0
+    f2 = 0.0
+    if c > 1e-12:
+        k = qd * n / c
+        f1 = k * q1
+        f2 = k * q2
+    return -qd * d, f1, f2
+
+
+@_jit(inline=True)
+def _plane_force(p, i, q0, q1, q2, rho):
+    """StreamlinedAerostat.plane_forces for plane i (a fin or the bulge, Eq. 5.6, 5.7): lift
+    normal to the flow in the plane's chord-normal plane, drag along the flow; nothing when
+    that flow is below 1e-9 m/s."""
+    nx = p.plane_normal[i, 0]
+    ny = p.plane_normal[i, 1]
+    nz = p.plane_normal[i, 2]
+    un = q0 * nx + q1 * ny + q2 * nz
+    vp0 = q0 * 1.0 + un * nx
+    vp1 = q0 * 0.0 + un * ny
+    vp2 = q0 * 0.0 + un * nz
+    speed = math.sqrt(vp0 * vp0 + vp1 * vp1 + vp2 * vp2)
+    if not speed > 1e-9:
+        return 0.0, 0.0, 0.0
+    v0 = vp0 / speed
+    v1 = vp1 / speed
+    v2 = vp2 / speed
+    cl = p.plane_slope[i] * math.atan2(un, -q0)
+    cd = p.plane_cd0[i] + cl * cl * p.plane_induced[i]
+    dn = nx * v0 + ny * v1 + nz * v2
+    l0 = nx - dn * v0
+    l1 = ny - dn * v1
+    l2 = nz - dn * v2
+    ln = max(math.sqrt(l0 * l0 + l1 * l1 + l2 * l2), 1e-300)
+    l0 = l0 / ln
+    l1 = l1 / ln
+    l2 = l2 / ln
+    qS = 0.5 * rho * speed * speed * p.plane_area[i]
+    a = qS * cl
+    b = qS * cd
+    return a * l0 + b * v0, a * l1 + b * v1, a * l2 + b * v2
+
+
+@_jit(inline=True)
+def _streamlined(p, y, Rb, gi, gw, rho_cm):
+    """dynamics.streamlined_loads: the inertial force and the body-frame moment about the
+    centre of mass of the streamlined aerostat's hull, fins and bulge (Eq. 5.12), each at its
+    centre of pressure with the relative air there (the mean profile at the point's height plus
+    the aerostat station's gust, less v + omega x r; the density at its height), the hull's
+    centre of pressure from Eq. 5.5 at the angle of attack of the air at the centre of mass;
+    plus the moment of the buoyancy at the centre of buoyancy (M_B)."""
+    node = p.aero_node
+    n3 = 3 * p.n_free
+    o = 6 * p.n_free + 7 * p.aero_body
+    x2 = y[3 * node + 2]
+    v0 = y[n3 + 3 * node]
+    v1 = y[n3 + 3 * node + 1]
+    v2 = y[n3 + 3 * node + 2]
+    w0 = y[o + 4]
+    w1 = y[o + 5]
+    w2 = y[o + 6]
+    station = p.EA.size + 1
+    u0, u1, u2 = _wind(p, x2, station, gi, gw)
+    d0 = u0 - v0
+    d1 = u1 - v1
+    d2 = u2 - v2
+    a0 = Rb[0, 0] * d0 + Rb[1, 0] * d1 + Rb[2, 0] * d2  # R.T @ (u - v)
+    a1 = Rb[0, 1] * d0 + Rb[1, 1] * d1 + Rb[2, 1] * d2
+    a2 = Rb[0, 2] * d0 + Rb[1, 2] * d1 + Rb[2, 2] * d2
+    alpha = 0.0
+    if a0 * a0 + a1 * a1 + a2 * a2 > 1e-18:
+        alpha = math.atan2(math.hypot(a1, a2), -a0)
+    h = p.hull
+    f0 = f1 = f2 = 0.0
+    m0 = m1 = m2 = 0.0
+    for k in range(p.plane_area.size + 1):
+        if k == 0:  # Eq. 5.5: the hull's centre of pressure
+            r0 = h[9] + (h[10] - h[11] * abs(alpha)) * h[13]
+            r1 = 0.0
+            r2 = h[12]
+        else:
+            r0 = p.plane_cp[k - 1, 0]
+            r1 = p.plane_cp[k - 1, 1]
+            r2 = p.plane_cp[k - 1, 2]
+        z = x2 + (r0 * Rb[2, 0] + r1 * Rb[2, 1] + r2 * Rb[2, 2])
+        rho = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
+        u0, u1, u2 = _wind(p, z, station, gi, gw)
+        d0 = u0 - v0
+        d1 = u1 - v1
+        d2 = u2 - v2
+        q0 = (d0 * Rb[0, 0] + d1 * Rb[1, 0] + d2 * Rb[2, 0]) - (w1 * r2 - w2 * r1)
+        q1 = (d0 * Rb[0, 1] + d1 * Rb[1, 1] + d2 * Rb[2, 1]) - (w2 * r0 - w0 * r2)
+        q2 = (d0 * Rb[0, 2] + d1 * Rb[1, 2] + d2 * Rb[2, 2]) - (w0 * r1 - w1 * r0)
+        if k == 0:
+            g0, g1, g2 = _hull_force(h, q0, q1, q2, rho)
+        else:
+            g0, g1, g2 = _plane_force(p, k - 1, q0, q1, q2, rho)
+        f0 += g0
+        f1 += g1
+        f2 += g2
+        m0 += r1 * g2 - r2 * g1
+        m1 += r2 * g0 - r0 * g2
+        m2 += r0 * g1 - r1 * g0
+    B = p.buoy_per_rho[1] * rho_cm + p.buoy_fixed[1]  # model.buoyancy
+    c0 = Rb[0, 0] * 0.0 + Rb[1, 0] * 0.0 + Rb[2, 0] * B  # R.T @ (0, 0, B)
+    c1 = Rb[0, 1] * 0.0 + Rb[1, 1] * 0.0 + Rb[2, 1] * B
+    c2 = Rb[0, 2] * 0.0 + Rb[1, 2] * 0.0 + Rb[2, 2] * B
+    cb = p.center_of_buoyancy
+    m0 = m0 + (cb[1] * c2 - cb[2] * c1)
+    m1 = m1 + (cb[2] * c0 - cb[0] * c2)
+    m2 = m2 + (cb[0] * c1 - cb[1] * c0)
+    return (Rb[0, 0] * f0 + Rb[0, 1] * f1 + Rb[0, 2] * f2,
+            Rb[1, 0] * f0 + Rb[1, 1] * f1 + Rb[1, 2] * f2,
+            Rb[2, 0] * f0 + Rb[2, 1] * f1 + Rb[2, 2] * f2, m0, m1, m2)
 
 
 @_jit(inline=True)
@@ -259,14 +419,13 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
     ns = p.EA.size
     _EA = p.EA
     _cv = p.cv
-    _wind_dir = p.wind_dir
-    _gusts = p.gusts
     _drag_coef = p.drag_coef
     _seg_weight = p.seg_weight
     _buoy_per_rho = p.buoy_per_rho
+    _buoy_fixed = p.buoy_fixed
     _body_weight = p.body_weight
     _att_body = p.att_body
-    _J = p.J
+    _inertia = p.inertia
     _J_inv = p.J_inv
     nf = p.n_free
     n3 = 3 * nf
@@ -307,13 +466,10 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
     for e in range(npt):  # air density; air velocity relative to the point (Eq. 3.17 + gust)
         z = G[ns + e, 2]
         rho[e] = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
-        hz = min(max(z, 0.0), p.wind_zg)
-        sp = p.wind_speed * (hz * (1.0 / p.wind_zg)) ** p.wind_exp
-        for c in range(3):
-            u = sp * _wind_dir[c]
-            if p.has_gusts:
-                u = u + (_gusts[gi, e, c] + gw * (_gusts[gi + 1, e, c] - _gusts[gi, e, c]))
-            ua[e, c] = u - Gv[ns + e, c]
+        u0, u1, u2 = _wind(p, z, e, gi, gw)
+        ua[e, 0] = u0 - Gv[ns + e, 0]
+        ua[e, 1] = u1 - Gv[ns + e, 1]
+        ua[e, 2] = u2 - Gv[ns + e, 2]
     for e in range(ns):  # segments: cross-flow drag (the component normal to it), weight
         un = ua[e, 0] * tangent[e, 0] + ua[e, 1] * tangent[e, 1] + ua[e, 2] * tangent[e, 2]
         u0 = ua[e, 0] - un * tangent[e, 0]
@@ -330,7 +486,8 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
         c = _drag_coef[e] * rho[e] * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
         load[e, 0] = c * u0
         load[e, 1] = c * u1
-        load[e, 2] = c * u2 + (_buoy_per_rho[e - ns] * rho[e] - _body_weight[e - ns])
+        buoyancy = _buoy_per_rho[e - ns] * rho[e] + _buoy_fixed[e - ns]  # model.buoyancy
+        load[e, 2] = c * u2 + (buoyancy - _body_weight[e - ns])
     # model.scatter_tension (+T on the lower end, -T on the upper) and model.scatter_load
     # (half of each segment's load to each end, then the bodies'), segment by segment
     seg_a = p.seg_a
@@ -353,7 +510,23 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
         for c in range(3):
             dy[i * 3 + c] = y[n3 + i * 3 + c]
             dy[n3 + i * 3 + c] = (F[i, c] + F2[i, c]) * inv_mass[i]
-    nb = _J.shape[0]
+    ma0 = ma1 = ma2 = 0.0
+    if p.aero_body >= 0:  # the streamlined aerostat (Chapter 5)
+        fx0, fx1, fx2, ma0, ma1, ma2 = _streamlined(p, y, R[p.aero_body], gi, gw, rho[ns + 1])
+        n = p.aero_node
+        Fn0 = (F[n, 0] + F2[n, 0]) + fx0
+        Fn1 = (F[n, 1] + F2[n, 1]) + fx1
+        Fn2 = (F[n, 2] + F2[n, 2]) + fx2
+        Rb = R[p.aero_body]
+        m = 1.0 / inv_mass[n]
+        am = p.aero_added_mass
+        # Eq. 5.11: (m + m_a) dv/dt = F with m_a diagonal in the body frame
+        b0 = (Rb[0, 0] * Fn0 + Rb[1, 0] * Fn1 + Rb[2, 0] * Fn2) / (m + am[0])
+        b1 = (Rb[0, 1] * Fn0 + Rb[1, 1] * Fn1 + Rb[2, 1] * Fn2) / (m + am[1])
+        b2 = (Rb[0, 2] * Fn0 + Rb[1, 2] * Fn1 + Rb[2, 2] * Fn2) / (m + am[2])
+        for c in range(3):
+            dy[n3 + 3 * n + c] = Rb[c, 0] * b0 + Rb[c, 1] * b1 + Rb[c, 2] * b2
+    nb = _J_inv.shape[0]
     if nb == 0:
         return
     _csr_rows(p.at_ptr, p.at_idx, p.at_val, tension, fa, False)
@@ -388,11 +561,15 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
         dy[o + 1] = 0.5 * (qw * wx + qy * wz - qz * wy)
         dy[o + 2] = 0.5 * (qw * wy - qx * wz + qz * wx)
         dy[o + 3] = 0.5 * (qw * wz + qx * wy - qy * wx)
-        J = _J[b]
+        if b == p.aero_body:  # Eq. 5.12: the aerodynamic and buoyancy moments
+            M0 = M0 + ma0
+            M1 = M1 + ma1
+            M2 = M2 + ma2
+        J = _inertia[b]  # without the added inertia (Section 5.2.5)
         Jw0 = J[0, 0] * wx + J[0, 1] * wy + J[0, 2] * wz
         Jw1 = J[1, 0] * wx + J[1, 1] * wy + J[1, 2] * wz
         Jw2 = J[2, 0] * wx + J[2, 1] * wy + J[2, 2] * wz
-        e0 = M0 - (wy * Jw2 - wz * Jw1)  # Eq. 4.13: M - omega x J omega
+        e0 = M0 - (wy * Jw2 - wz * Jw1)  # Eq. 4.13, 5.11: M - omega x I omega
         e1 = M1 - (wz * Jw0 - wx * Jw2)
         e2 = M2 - (wx * Jw1 - wy * Jw0)
         Ji = _J_inv[b]
@@ -430,7 +607,7 @@ def _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, failed, teth
     ys = np.empty(n)
     l0_step = np.empty(ns)
     l0 = np.empty(ns)
-    nb = p.J.shape[0]
+    nb = p.J_inv.shape[0]
     base = 6 * p.n_free
     n3 = 3 * p.n_free
     K = np.empty((4, n))
@@ -533,7 +710,7 @@ def _new_work(p):
     """Scratch arrays of one right-hand side (see ``Work``)."""
     ns = p.EA.size
     nf = p.n_free
-    nb = p.J.shape[0]
+    nb = p.J_inv.shape[0]
     k = p.att_body.size
     ne = nf + p.winches.shape[0]
     return Work(np.empty((ne, 3)), np.empty((ne, 3)), np.empty((2 * ns + 2, 3)),
@@ -588,7 +765,13 @@ Packed = namedtuple("Packed", [
     "wind_speed", "wind_zg", "wind_exp", "wind_dir",
     "has_gusts", "gusts", "gust_dt", "gust_period",
     "att_body", "att_pts", "ag_ptr", "ag_idx", "ag_val", "at_ptr", "at_idx", "at_val",
-    "al_ptr", "al_idx", "al_val", "J", "J_inv"])
+    "al_ptr", "al_idx", "al_val", "inertia", "J_inv", "buoy_fixed",
+    "aero_body", "aero_node", "hull", "plane_cp", "plane_normal", "plane_area", "plane_slope",
+    "plane_cd0", "plane_induced", "center_of_buoyancy", "aero_added_mass"])
+
+# the streamlined hull's parameters in Packed.hull: Eq. 5.1-5.3, then Eq. 5.5 and the length
+_HULL = ("k3_minus_k1", "efficiency", "crossflow_drag", "axial_drag", "reference_area", "I1",
+         "I3", "J1", "J2", "cp_origin", "cp_slope_0", "cp_slope_alpha", "cp_height")
 
 Work = namedtuple("Work", ["P", "U", "G", "Gv", "R", "r", "rv", "tangent", "length", "f_int",
                            "load", "tension", "F", "F2", "f_att", "f_att2", "rho", "u"])
@@ -649,9 +832,10 @@ def pack(model, wind) -> Packed:
         raise ValueError(f"gust field has {gusts.samples.shape[1]} stations, the model "
                          f"{ns + 2} (segment midpoints, payload, aerostat)")
     rigid = model.rigid
-    if any(rn.aero is not None for rn in rigid) or np.any(model.body_buoyancy_fixed):
-        raise ValueError("the kernel does not evaluate a streamlined aerostat's aerodynamics "
-                         "(Chapter 5)")
+    aero = [b for b, rn in enumerate(rigid) if rn.aero is not None]
+    if len(aero) > 1:
+        raise ValueError("the kernel evaluates one streamlined aerostat, the model has "
+                         f"{len(aero)}")
     if rigid:
         att_body = np.concatenate([np.full(len(rn.body.attachments), b)
                                    for b, rn in enumerate(rigid)]).astype(np.int64)
@@ -659,7 +843,7 @@ def pack(model, wind) -> Packed:
         ag = _csr(np.hstack([rn.attach_gather for rn in rigid]))
         at = _csr(np.vstack([rn.attach_tension for rn in rigid]))
         al = _csr(np.vstack([rn.attach_load for rn in rigid]))
-        J = np.array([rn.body._J for rn in rigid])
+        inertia = np.array([rn.body.inertia for rn in rigid])
         J_inv = np.array([rn.body._J_inv for rn in rigid])
     else:
         att_body = np.zeros(0, np.int64)
@@ -667,8 +851,9 @@ def pack(model, wind) -> Packed:
         ag = _csr(np.zeros((2 * ns + 2, 0)))
         at = _csr(np.zeros((0, ns)))
         al = _csr(np.zeros((0, ns + 2)))
-        J = J_inv = np.zeros((0, 3, 3))
+        inertia = J_inv = np.zeros((0, 3, 3))
     f = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    st = _streamlined_arrays(rigid[aero[0]] if aero else None)
     _check_incidence(model)
     return Packed(
         n_free=int(model.n_free), seg_a=np.asarray(model.seg_a, np.int64),
@@ -688,7 +873,28 @@ def pack(model, wind) -> Packed:
         gust_period=float(gusts.period) if gusts is not None else 1.0,
         att_body=att_body, att_pts=f(att_pts), ag_ptr=ag[0], ag_idx=ag[1], ag_val=ag[2],
         at_ptr=at[0], at_idx=at[1], at_val=at[2], al_ptr=al[0], al_idx=al[1], al_val=al[2],
-        J=f(J), J_inv=f(J_inv))
+        inertia=f(inertia), J_inv=f(J_inv), buoy_fixed=f(model.body_buoyancy_fixed),
+        aero_body=aero[0] if aero else -1, aero_node=int(rigid[aero[0]].node) if aero else -1,
+        **st)
+
+
+def _streamlined_arrays(rn) -> dict:
+    """The streamlined aerostat's parameters for the kernel (lar_sim.physics.aerostat), or
+    empty ones without it: the same argument types for every model, so one compiled
+    specialisation serves both (new writable arrays, whatever the model's flags)."""
+    c = lambda a: np.array(a, dtype=float, order="C")  # noqa: E731
+    if rn is None:
+        return dict(hull=np.zeros(len(_HULL) + 1), plane_cp=np.zeros((0, 3)),
+                    plane_normal=np.zeros((0, 3)), plane_area=np.zeros(0),
+                    plane_slope=np.zeros(0), plane_cd0=np.zeros(0), plane_induced=np.zeros(0),
+                    center_of_buoyancy=np.zeros(3), aero_added_mass=np.zeros(3))
+    a = rn.aero
+    h = a.data.hull
+    return dict(hull=c([getattr(h, k) for k in _HULL] + [a.data.length]),
+                plane_cp=c(a.plane_cp), plane_normal=c(a.plane_normal),
+                plane_area=c(a.plane_area), plane_slope=c(a.plane_lift_slope),
+                plane_cd0=c(a.plane_cd0), plane_induced=c(a.plane_induced),
+                center_of_buoyancy=c(a.center_of_buoyancy), aero_added_mass=c(a.added_mass))
 
 
 class PeriodKernel:
@@ -791,7 +997,9 @@ def warm(scenario_name: str = "triple_sphere") -> dict:
     """Compile every kernel into the user cache (``lar-sim warm``), so that the first run after
     an installation does not spend its start compiling. The kernels' argument types do not
     depend on the scenario: one model with a rigid payload, turbulence and a cut tether covers
-    every run. Returns the seconds taken and the cache directory."""
+    every run (the streamlined aerostat's parameters are packed, empty, for a sphere too: the
+    TCOM's runs use the same specialisation). Returns the seconds taken and the cache
+    directory."""
     if not AVAILABLE:
         raise RuntimeError(UNAVAILABLE_REASON)
     from lar_sim import scenario as scenario_mod
