@@ -140,3 +140,28 @@ def test_the_example_spec_expands_to_its_documented_runs():
     assert {c.labels["gains"] for c in cases} == {"thesis", "open"}
     za0 = [c for c in cases if c.labels["zenith"] == 0.0 and c.labels["gains"] == "thesis"]
     assert {(c.run.scenario.controller.kd, c.run.scenario.controller.kp) for c in za0} == {(2.0, 5.0)}
+
+
+def test_a_run_summarised_in_memory_has_its_logs_figures(tmp_path):
+    """What the engine's workers run (the log kept in memory) gives every figure of the same
+    run's MCAP log, summarised by lar-sim report, to the bit; here with a tether cut (its
+    failure time) in turbulence, closed loop."""
+    import math
+
+    from lar_sim import scenario
+    from lar_sim.tools.report import load_run, summarize_memory_run, summarize_run
+    from lar_sim.tools.run import simulate
+
+    scn = scenario.load("triple_sphere").with_overrides(**{
+        "wind.turbulence.enabled": True, "events.cut_tether": 3, "events.cut_time": 1.0,
+        "controller.start_delay": 0.0, "controller.gain_ramp_time": 0.5})
+    res, mem = summarize_memory_run(scn, 3.0, True, 4)
+    log = tmp_path / "run.mcap"
+    res_log = simulate(scn, 3.0, control=True, out=log, seed=4, progress=False)
+    from_log = summarize_run(load_run(log))
+    assert mem.keys() == from_log.keys() and "tether_3_failed_at" in mem
+    for k, v in from_log.items():
+        assert mem[k] == v or (isinstance(v, float) and math.isnan(v) and math.isnan(mem[k])), k
+    skip = {"real_time_factor", "statics_seconds", "out"}
+    assert {k: v for k, v in res.items() if k not in skip} == \
+        {k: v for k, v in res_log.items() if k not in skip}

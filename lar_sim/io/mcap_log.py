@@ -80,6 +80,62 @@ def run_metadata(scn, seed: int, **extra) -> dict:
     return {"scenario_yaml": scn.source_text, "scenario": json.dumps(to_dict(scn)),
             "seed": seed, "name": scn.name, **extra}
 
+def log_time(t_ns) -> int:
+    """The time a message is logged at [ns]: rosbag2 needs times > 0."""
+    return max(int(t_ns), 1)
+
+
+def metadata_record(data: dict) -> dict:
+    """A metadata record as a log holds it (and ``read_metadata`` gives it back): strings."""
+    return {k: str(v) for k, v in data.items()}
+
+
+class _View:
+    """Attribute access to a message dict, as a decoded message gives it (``m.vector.x``)."""
+
+    __slots__ = ("_d",)
+
+    def __init__(self, d: dict):
+        self._d = d
+
+    def __getattr__(self, name):
+        v = self._d[name]
+        return _View(v) if isinstance(v, dict) else v
+
+
+class MemoryLog:
+    """A log kept in memory in place of an MCAP file, for runs whose messages are only
+    summarised: it takes what LogWriter takes (topics, metadata, message dicts) and hands each
+    message of ``topics`` to ``on_message(topic, type_name, log_time_ns, message)`` as
+    ``read_messages`` yields it from the file LogWriter writes (the same log time; the message
+    read through attributes; a topic's messages in log-time order), without encoding anything.
+    ``count`` messages were given to it, as LogWriter's ``count``."""
+
+    def __init__(self, topics, on_message):
+        self.topics, self.on_message = set(topics), on_message
+        self.types: dict[str, str] = {}
+        self.metadata: dict[str, dict] = {}
+        self.count = 0
+
+    def add_topic(self, name: str, type_name: str, latched: bool = False) -> None:
+        self.types.setdefault(name, type_name)
+
+    def add_metadata(self, name: str, data: dict) -> None:
+        self.metadata[name] = metadata_record(data)
+
+    def write(self, topic: str, t_ns: int, msg, publish_ns: int | None = None) -> None:
+        type_name = self.types[topic]
+        self.count += 1
+        if topic in self.topics:
+            self.on_message(topic, type_name, log_time(t_ns), _View(msg))
+
+    def close(self) -> None:
+        pass
+
+    def __str__(self) -> str:
+        return "<a log in memory>"
+
+
 class LogWriter:
     """Writes ROS 2 messages (dicts encoded here, or CDR bytes as received) into an MCAP.
 
@@ -121,14 +177,14 @@ class LogWriter:
             raise LogError(f"the log '{self.path}' is closed: cannot record {topic} any more")
         cid, type_name = self._channels[topic]
         data = msg if isinstance(msg, (bytes, bytearray, memoryview)) else rosmsg.encode(type_name, msg)
-        t_ns = max(int(t_ns), 1)  # rosbag2 needs times > 0
+        t_ns = log_time(t_ns)
         self._writer.add_message(channel_id=cid, log_time=t_ns, data=bytes(data),
-                                 publish_time=max(int(publish_ns or t_ns), 1), sequence=0)
+                                 publish_time=log_time(publish_ns or t_ns), sequence=0)
         self.count += 1
         self._commit(chunk=True)
 
     def add_metadata(self, name: str, data: dict) -> None:
-        self._writer.add_metadata(name, {k: str(v) for k, v in data.items()})
+        self._writer.add_metadata(name, metadata_record(data))
         self._commit()
 
     def close(self) -> None:

@@ -9,8 +9,9 @@ same output folder resumes where it stopped).
 The runs go to ``dask.distributed``: a ``LocalCluster`` of worker processes with one thread
 each (the kernel is single-threaded; processes keep the numba and numpy state apart), or the
 scheduler at a given address when the user already has a cluster. A worker runs
-:func:`run_one`: the run recorded to a temporary MCAP log and summarised as ``lar-sim report``
-summarises a log (``report.summarize_run``), so a sweep's figures are the report's figures.
+:func:`run_one`: the run summarised as ``lar-sim report`` summarises its log
+(``report.summarize_run``), so a sweep's figures are the report's figures; the log is kept in
+memory, not encoded or written.
 """
 
 from __future__ import annotations
@@ -50,18 +51,12 @@ class Run:
 def run_one(run: Run) -> dict:
     """The summary of one run: ``simulate``'s figures updated with the report's figures of its
     log (CP errors of the 50 Hz samples, after the gain ramp too, tensions, peak winch power,
-    gust response); ``wall_seconds`` its wall time."""
-    import tempfile
-
-    from lar_sim.tools.report import load_run, summarize_run
-    from lar_sim.tools.run import simulate
+    gust response), the log kept in memory (``report.summarize_memory_run``: the same figures
+    as from the MCAP file, without writing one); ``wall_seconds`` its wall time."""
+    from lar_sim.tools.report import summarize_memory_run
 
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory() as d:
-        path = os.path.join(d, "run.mcap")
-        res = simulate(run.scenario, run.duration, control=run.control, out=path, seed=run.seed,
-                       progress=False)
-        s = summarize_run(load_run(path))
+    res, s = summarize_memory_run(run.scenario, run.duration, run.control, run.seed)
     res.update({k: v for k, v in s.items()
                 if k.startswith(("max_error", "response_per", "winch_power", "tension_", "aerostat_"))})
     res["wall_seconds"] = time.perf_counter() - t0

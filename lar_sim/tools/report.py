@@ -46,11 +46,17 @@ def _table(path, topic: str, rows: list) -> np.ndarray:
     return a
 
 
-def load_run(path) -> dict:
-    """Time series of a log (numpy arrays keyed by name), and its metadata."""
-    rows = {k: [] for k in TOPICS}
-    failures: dict[int, float] = {}  # tether index -> first time its winch reported failed
-    for topic, type_name, t_ns, m in read_messages(path, topics=TOPICS):
+class RunSeries:
+    """The time series of a run, built from its log's messages one at a time (``add``, what
+    ``read_messages`` yields), then ``finish``: numpy arrays keyed by name, checked."""
+
+    def __init__(self, path):
+        self.path = path
+        self.rows = {k: [] for k in TOPICS}
+        self.failures: dict[int, float] = {}  # tether index -> first time its winch reported failed
+
+    def add(self, topic: str, type_name: str, t_ns: int, m) -> None:
+        path, rows = self.path, self.rows
         if type_name != TYPES[topic]:
             raise LogError(f"'{path}': {topic} has type {type_name}, not {TYPES[topic]}: "
                            "not a lar_sim run")
@@ -64,8 +70,8 @@ def load_run(path) -> dict:
                                f"{len(m.effort)} efforts (one of each per tether): not a lar_sim run")
             rows[topic].append((t, *m.position, *m.velocity, *m.effort))
             for i, name in enumerate(m.name):
-                if name.endswith(msgs.FAILED_SUFFIX) and i not in failures:
-                    failures[i] = t
+                if name.endswith(msgs.FAILED_SUFFIX) and i not in self.failures:
+                    self.failures[i] = t
         elif topic in ("/lar/aerostat/pose", "/lar/payload/pose"):
             p, q = m.pose.position, m.pose.orientation
             rows[topic].append((t, p.x, p.y, p.z, q.w, q.x, q.y, q.z))
@@ -73,14 +79,25 @@ def load_run(path) -> dict:
             rows[topic].append((t, *m.data))
         else:
             rows[topic].append((t, m.vector.x, m.vector.y, m.vector.z))
-    missing = [k for k in REQUIRED if not rows[k]]
-    if missing:
-        raise LogError(f"'{path}' holds no {' or '.join(missing)} messages: not a lar_sim run")
-    data = {k.split("/", 2)[-1].replace("/", "_"): _table(path, k, v) for k, v in rows.items() if v}
-    n = (data["winches_state"].shape[1] - 1) // 3
-    if "winches_power" in data and data["winches_power"].shape[1] != 1 + n:
-        raise LogError(f"'{path}': /lar/winches/power holds {data['winches_power'].shape[1] - 1} "
-                       f"values, /lar/winches/state {n} tethers: not a lar_sim run")
+
+    def finish(self, meta: dict) -> dict:
+        path, rows = self.path, self.rows
+        missing = [k for k in REQUIRED if not rows[k]]
+        if missing:
+            raise LogError(f"'{path}' holds no {' or '.join(missing)} messages: not a lar_sim run")
+        data = {k.split("/", 2)[-1].replace("/", "_"): _table(path, k, v) for k, v in rows.items() if v}
+        n = (data["winches_state"].shape[1] - 1) // 3
+        if "winches_power" in data and data["winches_power"].shape[1] != 1 + n:
+            raise LogError(f"'{path}': /lar/winches/power holds {data['winches_power'].shape[1] - 1} "
+                           f"values, /lar/winches/state {n} tethers: not a lar_sim run")
+        return {"data": data, "meta": meta, "failures": self.failures}
+
+
+def load_run(path) -> dict:
+    """Time series of a log (numpy arrays keyed by name), and its metadata."""
+    series = RunSeries(path)
+    for topic, type_name, t_ns, m in read_messages(path, topics=TOPICS):
+        series.add(topic, type_name, t_ns, m)
     meta = dict(read_metadata(path).get("lar_sim", {}))
     if "control" not in meta:  # a graph run's recorder cannot know: the commands tell
         f, reader = open_reader(path)
@@ -89,7 +106,19 @@ def load_run(path) -> dict:
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         meta["control"] = str(any(ch.topic.endswith("/length_cmd") and counts.get(cid, 0) > 0
                                   for cid, ch in summary.channels.items()))
-    return {"data": data, "meta": meta, "failures": failures}
+    return series.finish(meta)
+
+
+def summarize_memory_run(scn, duration: float, control: bool, seed: int) -> tuple[dict, dict]:
+    """``simulate``'s result and the summary of its log, the log kept in memory (a MemoryLog:
+    nothing encoded or written): the same figures as ``summarize_run(load_run(log))``."""
+    from lar_sim.io.mcap_log import MemoryLog
+    from lar_sim.tools.run import simulate
+
+    series = RunSeries("<a log in memory>")
+    log = MemoryLog(TOPICS, series.add)
+    res = simulate(scn, duration, control=control, out=log, seed=seed, progress=False)
+    return res, summarize_run(series.finish(dict(log.metadata.get("lar_sim", {}))))
 
 
 def _mark_failures(axes, failures: dict) -> None:

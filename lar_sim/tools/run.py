@@ -18,7 +18,7 @@ from lar_sim import statics
 from lar_sim.errors import ScenarioError
 from lar_sim.io import messages as msgs
 from lar_sim.io.driver import StateEmitter, status_list
-from lar_sim.io.mcap_log import LogWriter, run_metadata
+from lar_sim.io.mcap_log import LogWriter, MemoryLog, run_metadata
 from lar_sim.physics.geometry import check_pointing
 from lar_sim.physics.model import build
 from lar_sim.scenario import Scenario
@@ -85,6 +85,8 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
              progress: bool = True, start=None, wind=None, repointings=()) -> dict:
     """Run the dynamics from the statics answer; returns the summary (the --json contract).
 
+    ``out``: the MCAP log to record (a path), or a ``MemoryLog`` that receives the same messages.
+
     ``repointings``: (t0, target CP) pairs, each planned as the statics server plans a pointing
     request stamped t0 and followed as the node graph follows it (``simulation.repointing``):
     the same path, feed-forward and controllers, evaluated at the same measurement times."""
@@ -116,7 +118,7 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
     stats = RunStats()
     writer = None
     if out is not None:
-        writer = LogWriter(out)
+        writer = out if isinstance(out, MemoryLog) else LogWriter(out)
         record_topics(writer, model.n_tethers)
         writer.add_metadata("lar_sim", run_metadata(scn, seed, control=control, duration=duration,
                                                 time_step=sim.dt))
