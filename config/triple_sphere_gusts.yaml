@@ -99,6 +99,9 @@
       # sphere: this block's 19.7 m sphere, a point mass (Chapter 3). tcom71m: the streamlined
       # TCOM 71M of Chapter 5, a 6-DOF body whose data are config/aerostats/tcom71m.yaml.
       model: sphere
+      # The sphere's vortex shedding: none (the thesis' sphere, Sections 4.2.9, 6.2) or
+      # wake_oscillator (beyond the thesis: config/aerostats/sphere_wake.yaml).
+      vortex_shedding: none
       # Open in the thesis. A 19.7 m sphere in 10 m/s air has Re ~ 1.3e7, the transcritical
       # regime where a sphere's drag coefficient is about 0.2 (Achenbach, J. Fluid Mech. 54, 1972;
       # Hoerner, "Fluid-Dynamic Drag", 1965). The thesis' own 0.15 for the 6 m payload sphere

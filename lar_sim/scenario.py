@@ -145,6 +145,20 @@ class Aerostat(Sphere):
     buoyancy: float  # [N] at buoyancy_reference_altitude
     buoyancy_reference_altitude: float  # [m]
     model: str  # "sphere" (Table 3.1, a point mass) or "tcom71m" (Chapter 5, a 6-DOF body)
+    vortex_shedding: str  # the sphere's: "none" (the thesis') or "wake_oscillator" (sphere_wake.yaml)
+
+
+@dataclass(frozen=True)
+class Wake:
+    """The sphere's wake-oscillator parameters (config/aerostats/sphere_wake.yaml)."""
+
+    strouhal: float
+    epsilon: float
+    coupling: float
+    lift_amplitude: float
+    inline_epsilon: float
+    inline_coupling: float
+    drag_amplitude: float
 
 
 @dataclass(frozen=True)
@@ -277,6 +291,8 @@ class Scenario:
     source_text: str = field(default="", compare=False, repr=False)
     # The streamlined aerostat's data when aerostat.model names one (read from config/aerostats).
     streamlined: Streamlined | None = field(default=None, compare=False, repr=False)
+    # The sphere's vortex-shedding parameters when aerostat.vortex_shedding is on.
+    wake: Wake | None = field(default=None, compare=False, repr=False)
 
     @property
     def n_tethers(self) -> int:
@@ -318,7 +334,7 @@ def to_dict(obj) -> dict:
     return out
 
 
-_DERIVED = ("source_text", "streamlined")  # Scenario fields not read from the file's keys
+_DERIVED = ("source_text", "streamlined", "wake")  # Scenario fields not read from the file's keys
 
 
 def _check_scalar(path: str, tp, value):
@@ -372,8 +388,15 @@ def _build(cls, data, prefix: str, source_text: str = ""):
             kwargs[name] = _check_scalar(path, tp, data[name])
     if cls is Scenario:
         kwargs["source_text"] = source_text
-        if kwargs["aerostat"].model != "sphere":
-            kwargs["streamlined"] = load_aerostat(kwargs["aerostat"].model)
+        aerostat = kwargs["aerostat"]
+        if aerostat.model != "sphere":
+            kwargs["streamlined"] = load_aerostat(aerostat.model)
+            if aerostat.vortex_shedding != "none":
+                raise ScenarioError(f"'aerostat.vortex_shedding' {aerostat.vortex_shedding} is a "
+                                    f"model of the sphere's wake; the {aerostat.model} sheds none "
+                                    "in this model: set it to none")
+        elif aerostat.vortex_shedding == "wake_oscillator":
+            kwargs["wake"] = load_aerostat("sphere_wake", Wake)
     obj = cls(**kwargs)
     _validate(obj, prefix)
     return obj
@@ -508,6 +531,7 @@ CHOICES: dict[str, tuple] = {
     "controller.law": ("pid", "scheduled"),
     "payload.body": ("point", "rigid"),
     "aerostat.model": ("sphere", "tcom71m"),
+    "aerostat.vortex_shedding": ("none", "wake_oscillator"),
     "statics.aerostat_pitch": ("moment_balance", "eq5.10"),
     "statics.block_solver": ("newton", "optimize"),
     "events.cut_end": ("winch", "top"),
@@ -611,8 +635,9 @@ def _check_across(s: Scenario) -> None:
                             "holds whole steps")
 
 
-def load_aerostat(model: str) -> Streamlined:
-    """A streamlined aerostat's data, config/aerostats/<model>.yaml (every key required)."""
+def load_aerostat(model: str, cls=None):
+    """An aerostat's data file, config/aerostats/<model>.yaml, as ``cls`` (default: a streamlined
+    aerostat's data; every key required)."""
     path = config_dir() / "aerostats" / f"{model}.yaml"
     try:
         data = yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)  # noqa: S506
@@ -622,7 +647,7 @@ def load_aerostat(model: str) -> Streamlined:
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
     try:
-        return _build(Streamlined, data, "")
+        return _build(cls or Streamlined, data, "")
     except ScenarioError as exc:
         raise ScenarioError(f"{path}: {exc}") from None
 

@@ -14,7 +14,10 @@ streamlined aerostat, Chapter 5): its tethers then end on body-fixed attachment 
 tensions give the moment of Eq. 4.14. The streamlined aerostat adds its component aerodynamics
 and buoyancy moment (Eq. 5.12, lar_sim.physics.aerostat) and its body-frame added mass (Eq. 5.11).
 
-State: y = [X.ravel(), V.ravel(), (q, omega_body) per rigid body] with X, V of shape
+The spherical aerostat may shed vortices (lar_sim.physics.wake): its wake oscillators' state
+follows the rigid bodies' and their force acts on the aerostat node.
+
+State: y = [X.ravel(), V.ravel(), (q, omega_body) per rigid body, wake] with X, V of shape
 (n_free, 3), q a unit quaternion (scalar first, body to inertial) and omega_body the body-frame
 angular velocity. Inputs held over a step: the unstretched length of every segment at the
 step's start and its rate (the winches), and which segments are cut.
@@ -28,6 +31,8 @@ import numpy as np
 
 from lar_sim.physics.model import SystemModel
 from lar_sim.physics.rotations import cross, matrix_from_quat, quat_rate
+from lar_sim.physics.wake import WAKE_STATES
+from lar_sim.physics.wake import initial_state as wake_seed
 
 
 @dataclass
@@ -57,15 +62,26 @@ def attitudes(model: SystemModel, y: np.ndarray) -> list:
             for j in range(len(model.rigid))]
 
 
-def pack(X: np.ndarray, V: np.ndarray, attitude=()) -> np.ndarray:
-    """The state vector: X, V, then (q, omega_body) per rigid body."""
-    return np.concatenate([X.ravel(), V.ravel()] + [np.concatenate(a) for a in attitude])
+def wake_state(model: SystemModel, y: np.ndarray):
+    """The wake oscillators' state (q, q', p, p'), a view of y; None without vortex shedding."""
+    if model.wake is None:
+        return None
+    base = 6 * model.n_free + 7 * len(model.rigid)
+    return y[base:base + WAKE_STATES]
+
+
+def pack(X: np.ndarray, V: np.ndarray, attitude=(), wake=None) -> np.ndarray:
+    """The state vector: X, V, (q, omega_body) per rigid body, then the wake (if any)."""
+    return np.concatenate([X.ravel(), V.ravel()] + [np.concatenate(a) for a in attitude]
+                          + ([] if wake is None else [np.asarray(wake, float)]))
 
 
 def rest_state(model: SystemModel, X: np.ndarray, quaternions=None) -> np.ndarray:
-    """The state at rest at positions X (and the rigid bodies' attitudes, default identity)."""
+    """The state at rest at positions X (and the rigid bodies' attitudes, default identity);
+    a shedding wake starts from its small seed."""
     qs = quaternions if quaternions is not None else [np.array([1.0, 0, 0, 0])] * len(model.rigid)
-    return pack(X, np.zeros_like(X), [(np.asarray(q, float), np.zeros(3)) for q in qs])
+    return pack(X, np.zeros_like(X), [(np.asarray(q, float), np.zeros(3)) for q in qs],
+                None if model.wake is None else wake_seed())
 
 
 _IDENTITY = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
@@ -136,10 +152,11 @@ def body_loads(model: SystemModel, rho: np.ndarray, u_rel: np.ndarray) -> np.nda
     return F
 
 
-def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None):
+def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None, wake=None):
     """Net force on every free node (n_free, 3), the internal force of every segment, and the
     body-frame moment about each rigid body's centre (Eq. 4.14: sum of r x T over its
-    attachments).
+    attachments). ``wake``: the wake oscillators' state, whose shedding force acts on the
+    aerostat (None: no shedding force, e.g. in the statics, where its mean is zero).
 
     Written as a few dense products with precomputed incidence maps (model.gather, scatter_*):
     at 30 nodes numpy's per-call cost dominates, so fewer, larger operations are faster than
@@ -165,6 +182,8 @@ def loads(model: SystemModel, t: float, X, V, l0, wind, attitude=(), alive=None)
     load[:ns] = (coef * np.sqrt((us * us) @ _ONES3))[:, None] * us
     load[:ns, 2] -= model.segment_weight_per_l0 * l0  # segment weight (half per end in scatter)
     load[ns:] = body_loads(model, rho[ns:], u[ns:])
+    if wake is not None and model.wake is not None:
+        load[ns + 1] += model.wake.force(u[ns + 1], float(rho[ns + 1]), wake)
     tension = f_int[:, None] * tangent
     F = model.scatter_tension @ tension + model.scatter_load @ load
     moments = []
@@ -211,8 +230,9 @@ def rhs(model: SystemModel, t: float, y: np.ndarray, inp: StepInputs, wind) -> n
     each rigid body's quaternion kinematics and Euler equation (Eq. 4.13)."""
     X, V = split(model, y)
     att = attitudes(model, y)
+    wk = wake_state(model, y)
     l0 = inp.l0 + inp.l0_rate * (t - inp.t0)
-    F, _, moments = loads(model, t, X, V, l0, wind, att, inp.alive)
+    F, _, moments = loads(model, t, X, V, l0, wind, att, inp.alive, wk)
     A = F * inp.inv_mass
     turning = []
     for rn, (q, w), M in zip(model.rigid, att, moments):
@@ -222,6 +242,10 @@ def rhs(model: SystemModel, t: float, y: np.ndarray, inp: StepInputs, wind) -> n
             A[rn.node] = R @ ((R.T @ F[rn.node]) / (m + rn.aero.added_mass))
         # Eq. 4.13 / 5.11: (I + I_a) dw/dt + w x I w = M (no added inertia in the gyroscopic term)
         turning += [quat_rate(q, w), rn.body._J_inv @ (M - cross(w, rn.body.inertia @ w))]
+    if wk is not None:  # the wake, driven by the aerostat's acceleration (lar_sim.physics.wake)
+        a = model.aerostat
+        u_rel = wind.velocity(t, X[a][None, :], [model.n_segments + 1])[0] - V[a]
+        turning.append(model.wake.rate(u_rel, wk, A[a]))
     return np.concatenate([V.ravel(), A.ravel()] + turning)
 
 

@@ -20,6 +20,7 @@ from lar_sim.physics.aerostat import StreamlinedAerostat
 from lar_sim.physics.environment import AirDensity, MeanWind
 from lar_sim.physics.geometry import winch_positions
 from lar_sim.physics.rigid_body import RigidBody
+from lar_sim.physics.wake import WAKE_STATES, WakeOscillator
 from lar_sim.scenario import Aerostat, Scenario, Sphere
 
 
@@ -91,6 +92,7 @@ class SystemModel:
     body_buoyancy_per_rho: np.ndarray  # (2,) buoyancy / reference density (scaled with the air)
     body_buoyancy_fixed: np.ndarray  # (2,) buoyancy that does not scale with the air density [N]
     rigid: tuple = ()  # RigidNode of each free node that is a 6-DOF body (attitude states follow V)
+    wake: object = None  # the sphere aerostat's WakeOscillator (lar_sim.physics.wake), or None
 
     @property
     def n_segments(self) -> int:
@@ -102,8 +104,8 @@ class SystemModel:
 
     @property
     def n_states(self) -> int:
-        """X and V of every free node, then (q, omega_body) of each rigid body."""
-        return 6 * self.n_free + 7 * len(self.rigid)
+        """X and V of every free node, (q, omega_body) of each rigid body, then the wake."""
+        return 6 * self.n_free + 7 * len(self.rigid) + (WAKE_STATES if self.wake is not None else 0)
 
     def buoyancy(self, rho) -> np.ndarray:
         """(2,) buoyancy of the payload and the aerostat at air densities rho (2,) [N]."""
@@ -223,6 +225,11 @@ def build(scn: Scenario) -> SystemModel:
         body_weight=_frozen(weight),
         body_buoyancy_per_rho=_frozen(per_rho), body_buoyancy_fixed=_frozen(fixed),
         rigid=rigid,
+        wake=None if scn.wake is None else WakeOscillator(
+            diameter=scn.aerostat.diameter, area=scn.aerostat.frontal_area,
+            **{k: getattr(scn.wake, k) for k in ("strouhal", "epsilon", "coupling", "lift_amplitude",
+                                                 "inline_epsilon", "inline_coupling",
+                                                 "drag_amplitude")}),
     )
 
 

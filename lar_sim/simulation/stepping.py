@@ -216,6 +216,8 @@ class Simulation:
                     f"{self.limiting_eigenvalue.real:.4g} 1/s): the run would diverge; use at most "
                     f"{scn.integrator.stability_safety * self.h_max:.3g} s, or 0 to choose it")
         self.dt = dt
+        if model.wake is not None:  # the compiled kernel has no wake oscillator
+            kernel = "numpy"
         self._kernel = period_kernel.select(model, self.wind, kernel)
         if self._kernel is not None:  # compile (or load) now, not in the first period
             self._kernel.compile(self.data, self.winches, self.dt, self.ground)
@@ -353,7 +355,8 @@ class Simulation:
             changed = True
             d.remeshes += 1
         if changed:
-            d.y = dynamics.pack(P[:m.n_free], U[:m.n_free], dynamics.attitudes(m, d.y))
+            d.y = dynamics.pack(P[:m.n_free], U[:m.n_free], dynamics.attitudes(m, d.y),
+                                dynamics.wake_state(m, d.y))
 
     @property
     def kernel(self) -> str:
