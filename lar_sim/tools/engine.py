@@ -92,7 +92,8 @@ class Cache:
 
 def _client(scheduler: str | None, workers: int | None):
     """A dask.distributed Client: on the scheduler at ``scheduler``, or on a new LocalCluster of
-    ``workers`` processes (default: every core) with one thread each; and what to close."""
+    ``workers`` processes (default: every core this process may run on) with one thread each;
+    and what to close."""
     try:
         import logging
 
@@ -104,7 +105,7 @@ def _client(scheduler: str | None, workers: int | None):
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError) as exc:
             raise UsageError(f"--scheduler: cannot reach a Dask scheduler at '{scheduler}' ({exc})") from None
-    n = workers or os.cpu_count() or 1
+    n = workers or len(os.sched_getaffinity(0)) or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster), cluster
