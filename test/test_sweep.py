@@ -165,3 +165,20 @@ def test_a_run_summarised_in_memory_has_its_logs_figures(tmp_path):
     skip = {"real_time_factor", "statics_seconds", "out"}
     assert {k: v for k, v in res.items() if k not in skip} == \
         {k: v for k, v in res_log.items() if k not in skip}
+
+
+def test_a_run_that_fails_on_a_worker_is_named_and_not_kept(scheduler, tmp_path):
+    """A worker's exception comes back as that run's failure (the others' results kept), is
+    not stored as done, and ``execute_all`` raises it as a LarSimError naming the run."""
+    from lar_sim import scenario
+    from lar_sim.errors import LarSimError
+    from lar_sim.tools.engine import Run, execute, execute_all
+
+    scn = scenario.load("triple_sphere")
+    bad = Run(scn, 7, False, -1.0)  # refused by simulate, on the worker
+    out = execute([bad], scheduler=scheduler, cache=tmp_path / "runs", progress=False)
+    assert out.results == [None] and out.reused == 0
+    assert out.failures[0][0] == 0 and "duration must be a positive number" in out.failures[0][1]
+    assert not list((tmp_path / "runs").glob("*.json"))
+    with pytest.raises(LarSimError, match=r"1 of 1 runs failed; the first \(seed 7, open loop\)"):
+        execute_all([bad], scheduler=scheduler, progress=False)
