@@ -1,6 +1,7 @@
 """``lar-sim sweep`` (issue 10): a spec's runs on Dask, one table wherever they ran, resumable,
 and a bad spec refused by name before any run."""
 
+import csv
 import json
 import socket
 import sys
@@ -76,7 +77,6 @@ def test_a_local_cluster_and_a_separate_scheduler_give_the_same_table(spec, loca
     assert (tmp_path / "ext" / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
     # Behavioural facts of the table: 2 s from the refined equilibrium in light turbulence, the
     # gains still off (their start delay), so controlled and open runs of a seed are equal.
-    import csv
     table = list(csv.DictReader(open(out / "results.csv")))
     for r in table:
         assert 0.0 < float(r["max_error_in_focal_plane"]) < 0.1  # [m]
@@ -96,8 +96,15 @@ def test_a_rerun_computes_only_the_missing_runs(spec, local, scheduler, tmp_path
     kept = json.loads((runs / cache[1].name).read_text())
     kept["result"]["tension_min"] = 12345.0  # a marker: a reused result is read, not recomputed
     (runs / cache[1].name).write_text(json.dumps(kept))
-    res = sweep(spec, tmp_path / "again", scheduler=scheduler, progress=False)
+    res = sweep(spec, tmp_path / "again", scheduler=scheduler, progress=False, logs=True)
     assert (res["computed"], res["reused"]) == (1, 3)
+    # --logs: the one run computed now wrote its MCAP log, which gives its row's figures.
+    from lar_sim.tools.report import load_run, summarize_run
+    logs = list((tmp_path / "again" / "logs").glob("*.mcap"))
+    assert [p.stem for p in logs] == [cache[0].stem]
+    row = next(r for r in csv.DictReader(open(tmp_path / "again" / "results.csv"))
+               if r["key"] == cache[0].stem)
+    assert repr(summarize_run(load_run(logs[0]))["max_error_in_focal_plane"]) == row["max_error_in_focal_plane"]
     table = (tmp_path / "again" / "results.csv").read_text()
     assert "12345.0" in table
     assert table.replace("12345.0", repr(json.loads(cache[1].read_text())["result"]["tension_min"])) \

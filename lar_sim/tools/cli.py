@@ -209,7 +209,7 @@ def cmd_sweep(args) -> int:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
     out = args.out if args.out is not None else Path(args.spec).stem + "_sweep"
     res = sweep(args.spec, out, scheduler=args.scheduler, workers=args.workers,
-                progress=not args.json)
+                progress=not args.json, logs=args.logs)
     print(json.dumps(res) if args.json else text(res))
     return 1 if res["failed"] else 0
 
@@ -342,6 +342,8 @@ def parser() -> argparse.ArgumentParser:
                    "(tcp://host:8786) instead of a local cluster")
     s.add_argument("--workers", type=int, metavar="N",
                    help="local worker processes (default: every core)")
+    s.add_argument("--logs", action="store_true", help="also write the MCAP log of every run "
+                   "computed now to DIR/logs/KEY.mcap (KEY as in results.csv)")
     s.add_argument("--json", action="store_true", help="print one JSON object, no progress bar")
     s.set_defaults(func=cmd_sweep)
 

@@ -48,15 +48,22 @@ class Run:
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
-def run_one(run: Run) -> dict:
+def run_one(run: Run, log: str | None = None) -> dict:
     """The summary of one run: ``simulate``'s figures updated with the report's figures of its
     log (CP errors of the 50 Hz samples, after the gain ramp too, tensions, peak winch power,
     gust response), the log kept in memory (``report.summarize_memory_run``: the same figures
-    as from the MCAP file, without writing one); ``wall_seconds`` its wall time."""
-    from lar_sim.tools.report import summarize_memory_run
+    as from the MCAP file, without writing one) unless ``log`` asks for the MCAP file there;
+    ``wall_seconds`` its wall time."""
+    from lar_sim.tools.report import load_run, summarize_memory_run, summarize_run
+    from lar_sim.tools.run import simulate
 
     t0 = time.perf_counter()
-    res, s = summarize_memory_run(run.scenario, run.duration, run.control, run.seed)
+    if log is None:
+        res, s = summarize_memory_run(run.scenario, run.duration, run.control, run.seed)
+    else:
+        res = simulate(run.scenario, run.duration, control=run.control, out=log, seed=run.seed,
+                       progress=False)
+        s = summarize_run(load_run(log))
     res.update({k: v for k, v in s.items()
                 if k.startswith(("max_error", "response_per", "winch_power", "tension_", "aerostat_"))})
     res["wall_seconds"] = time.perf_counter() - t0
@@ -122,9 +129,12 @@ class Outcome:
 
 
 def execute(runs: list[Run], workers: int | None = None, scheduler: str | None = None,
-            cache: Path | None = None, progress: bool = True, label: str = "runs") -> Outcome:
+            cache: Path | None = None, progress: bool = True, label: str = "runs",
+            logs: Path | None = None) -> Outcome:
     """Every run of ``runs`` on Dask (see the module), a progress bar on stderr; results of runs
-    found in ``cache`` are reused, every new one is stored there as soon as it arrives."""
+    found in ``cache`` are reused, every new one is stored there as soon as it arrives. With
+    ``logs`` (a folder the workers can write) each run computed here also writes its MCAP log
+    there as ``KEY.mcap``."""
     from lar_sim.tools.run import Progress
 
     store = Cache(cache)
@@ -143,7 +153,9 @@ def execute(runs: list[Run], workers: int | None = None, scheduler: str | None =
         client, cluster = _client(scheduler, workers)
         t0 = time.perf_counter()
         try:
-            futures = {client.submit(run_one, runs[i], key=f"lar-sim-{runs[i].key}", pure=False): i
+            futures = {client.submit(run_one, runs[i],
+                                     None if logs is None else str(Path(logs) / f"{runs[i].key}.mcap"),
+                                     key=f"lar-sim-{runs[i].key}", pure=False): i
                        for i in todo}
             done = reused
             for fut in as_completed(futures):

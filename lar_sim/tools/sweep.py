@@ -11,6 +11,8 @@ Outputs in ``OUT``: ``results.csv`` (one row per run, in the spec's order; float
 full precision, so two sweeps of the same spec give the same bytes wherever they ran),
 ``results.parquet`` when pyarrow is installed, and ``distributions.png`` (per case, the spread
 over seeds of the max CP errors after the gain ramp, the least tension and the peak winch power).
+A run's log is kept in memory and summarised there; ``--logs`` writes the MCAP log of every run
+computed in that invocation to ``OUT/logs/KEY.mcap`` as well.
 """
 
 from __future__ import annotations
@@ -269,15 +271,19 @@ def plot(rows: list[dict], path: Path) -> None:
 
 
 def sweep(spec, out, scheduler: str | None = None, workers: int | None = None,
-          progress: bool = True) -> dict:
-    """Run the spec into ``out`` (see the module); returns counts, failures and file names."""
+          progress: bool = True, logs: bool = False) -> dict:
+    """Run the spec into ``out`` (see the module); returns counts, failures and file names.
+    ``logs``: every run computed now also writes its MCAP log to ``out/logs/KEY.mcap``."""
     from lar_sim.io.outputs import check_output_dir
 
     cases = load_spec(spec)
     out = check_output_dir(out, inputs=[spec])
     out.mkdir(exist_ok=True)
+    if logs:
+        (out / "logs").mkdir(exist_ok=True)
     done = execute([c.run for c in cases], workers=workers, scheduler=scheduler,
-                   cache=out / "runs", progress=progress, label="sweep")
+                   cache=out / "runs", progress=progress, label="sweep",
+                   logs=out / "logs" if logs else None)
     rows = table_rows(cases, done.results)
     files = write_table(rows, out)
     if rows:
