@@ -10,6 +10,7 @@ import pytest
 
 from rosproc import Procs
 from lar_sim.tools.cli import main
+from lar_sim.tools.engine import TIMING_KEYS
 from lar_sim.tools.sweep import load_spec, sweep
 
 # Four 2 s runs (two seeds, controlled and open) at zenith 60 in light turbulence.
@@ -169,9 +170,8 @@ def test_a_run_summarised_in_memory_has_its_logs_figures(tmp_path):
     assert mem.keys() == from_log.keys() and "tether_3_failed_at" in mem
     for k, v in from_log.items():
         assert mem[k] == v or (isinstance(v, float) and math.isnan(v) and math.isnan(mem[k])), k
-    skip = {"real_time_factor", "statics_seconds", "out"}
-    assert {k: v for k, v in res.items() if k not in skip} == \
-        {k: v for k, v in res_log.items() if k not in skip}
+    assert {k: v for k, v in res.items() if k not in TIMING_KEYS} == \
+        {k: v for k, v in res_log.items() if k not in TIMING_KEYS}
 
 
 def test_a_run_that_fails_on_a_worker_is_named_and_not_kept(scheduler, tmp_path):
