@@ -161,7 +161,9 @@
 
     controller:                  # Eq. 4.6
       law: pid
-      period: 0.01               # [s] 100 Hz; the thesis integrates the law continuously
+      # [s] tcom: 200 Hz. The thesis integrates the law continuously; sampled at 100 Hz, Eq. 4.6
+      # with k_d 6 s has a growing 4.7 Hz mode at zenith 0 (`lar-sim stability`), at 200 Hz none.
+      period: 0.005
       kd: 6.0                    # [s] tcom: Section 5.5's gains, the same for every case
       kp: 30.0
       ki: 3.0                    # [1/s]
