@@ -163,6 +163,32 @@ def gust_response(d: dict):
     return spectra(t, e[:m, 1], w[:m, 1])
 
 
+LATERAL_BAND = (0.03, 0.5)  # [Hz] where vortex shedding would show (the sphere's St U / D ~ 0.1 Hz)
+
+
+def lateral_peak(t, y) -> dict:
+    """The most prominent peak of a sideways motion's spectrum in ``LATERAL_BAND``: its
+    frequency and prominence, its power over the geometric mean of the power at 1/1.5 and 1.5
+    times its frequency (Welch's estimate, two half-length segments). A gust response falls
+    smoothly with frequency (prominence of a few at most); a locked-in oscillation stands
+    hundreds above its flanks."""
+    from scipy.signal import welch
+
+    if len(t) < 512 or not np.median(np.diff(t)) > 0:
+        return {}
+    f, p = welch(y - y.mean(), fs=1.0 / float(np.median(np.diff(t))), nperseg=len(y) // 2)
+    ok = f > 0
+    logf, logp = np.log(f[ok]), np.log(np.maximum(p[ok], 1e-300))
+    k = np.nonzero((f[ok] >= LATERAL_BAND[0]) & (f[ok] <= LATERAL_BAND[1]))[0]
+    if k.size == 0:
+        return {}
+    flanks = 0.5 * (np.interp(logf[k] - math.log(1.5), logf, logp)
+                    + np.interp(logf[k] + math.log(1.5), logf, logp))
+    j = int(np.argmax(logp[k] - flanks))
+    return {"aerostat_lateral_peak_hz": float(f[ok][k[j]]),
+            "aerostat_lateral_peak_prominence": float(math.exp(logp[k[j]] - flanks[j]))}
+
+
 def summarize_run(run: dict) -> dict:
     d, meta = run["data"], run["meta"]
     e = d["cp_error"]
@@ -193,6 +219,7 @@ def summarize_run(run: dict) -> dict:
     if "aerostat_pose" in d:  # the aerostat's sideways excursion (Section 5.5: its y displacement)
         a = d["aerostat_pose"]
         res["aerostat_max_y_displacement"] = float(np.max(np.abs(a[:, 2] - a[0, 2])))
+        res.update(lateral_peak(a[:, 0], a[:, 2]))
     sp = gust_response(d)
     if sp is not None:
         f, _, _, H = sp

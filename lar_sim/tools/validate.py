@@ -72,12 +72,19 @@ def _check_zeniths(zeniths):
                             f"gives gains at 60 and 0 only")
 
 
+# Systems that are a scenario file with some keys changed: name -> (scenario, overrides)
+VARIANTS = {"triple_sphere_shedding": ("triple_sphere",
+                                       {"aerostat.vortex_shedding": "wake_oscillator"})}
+
+
 def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None = None,
                    system: str = "triple_sphere"):
-    """A system's scenario (default the three-tether one) with turbulence on, at a pointing and
-    gains; ``turbulence`` overrides keys of wind.turbulence (a sensitivity run)."""
+    """A system's scenario (default the three-tether one; a name of ``VARIANTS`` or of a file in
+    config/) with turbulence on, at a pointing and gains; ``turbulence`` overrides keys of
+    wind.turbulence (a sensitivity run)."""
     extra = {f"wind.turbulence.{k}": v for k, v in (turbulence or {}).items()}
-    return scenario_mod.load(system).with_overrides(**{
+    name, variant = VARIANTS.get(system, (system, {}))
+    return scenario_mod.load(name).with_overrides(**variant, **{
         "wind.turbulence.enabled": True, "pointing.zenith_deg": zenith, **extra,
         "controller.kd": gains[0], "controller.kp": gains[1], "controller.ki": gains[2]})
 

@@ -10,6 +10,8 @@
   over the seeds within a factor 2. Beside them the sphere on the same seeds with its own gains
   (Section 4.2.9) and the thesis' orderings: uncontrolled, the streamlined aerostat's CP errors
   exceed the sphere's; controlled, it needs more winch power.
+- Section 5.5's claim that the streamlined aerostat avoids the sphere's oscillation, tested:
+  the sphere with vortex shedding (aerostat.vortex_shedding) on the same seeds, controlled.
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ TABLE_5_7 = {0.0: {"open": (0.55, 3.0), "ctrl": (0.012, 0.41)},
 LATERAL = {0.0: 6.1, 60.0: 4.7}  # Section 5.5: the aerostat's max y displacement [m]
 POWER = {0.0: 92.0, 60.0: 65.0}  # Section 5.5: peak winch power [kW]
 KEYS = ("max_error_in_focal_plane_after_ramp", "max_error_out_of_focal_plane_after_ramp")
+SHEDDING = "triple_sphere_shedding"  # validate.VARIANTS: the sphere with its wake oscillator
+LAMBERT_HZ = 0.2 / 3  # Lambert's one-third-scale 0.2 Hz (Section 5.5), Strouhal-scaled at equal U
+PEAK = 50.0  # a lateral spectral peak's prominence that marks a locked-in oscillation
 
 
 def pitch_rows() -> list[Row]:
@@ -88,6 +93,8 @@ def compare_aerostats(seeds: int = 10, duration: float = 300.0, workers: int = 2
     jobs = [(za, g, seed, c, duration, None, system) for za in sorted(TABLE_5_7)
             for system, g in ((TCOM, TCOM_GAINS), ("triple_sphere", sphere_gains[za]))
             for seed in range(1, seeds + 1) for c in (True, False)]
+    jobs += [(za, sphere_gains[za], seed, True, duration, None, SHEDDING)
+             for za in sorted(TABLE_5_7) for seed in range(1, seeds + 1)]
     results = run_jobs(jobs, "validate --tcom (turbulent runs)", workers, progress, runs)
     med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
     pick = lambda za, c, s: [r for r in results if r["zenith"] == za and r["control"] == c  # noqa: E731
@@ -117,6 +124,33 @@ def compare_aerostats(seeds: int = 10, duration: float = 300.0, workers: int = 2
         rows.append(Row(f"controlled {za:g}/0: TCOM / sphere peak winch power (median)", "> 1",
                         med(tc, "winch_power_max") / med(pick(za, True, "triple_sphere"),
                                                          "winch_power_max"), (1.0, math.inf)))
+        rows += shedding_rows(za, pick(za, True, SHEDDING), pick(za, True, "triple_sphere"), tc)
+    return rows
+
+
+def shedding_rows(za: float, shed: list, sphere: list, tcom: list) -> list[Row]:
+    """Section 5.5's claim tested: controlled, on the same seeds, the sphere with vortex
+    shedding (lar_sim.physics.wake) has a lateral spectral peak where Lambert's 0.2 Hz at one-
+    third scale lands by Strouhal scaling at equal wind speed (0.2 / 3 Hz), and larger CP
+    errors than without; the TCOM 71M has no such peak. Prominence: report.lateral_peak."""
+    med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
+    rows = [Row(f"  sphere with shedding {za:g}/0 controlled: lateral peak (median)",
+                f"{LAMBERT_HZ:.3f} Hz", med(shed, "aerostat_lateral_peak_hz"),
+                (LAMBERT_HZ / 1.15, LAMBERT_HZ * 1.15), "Hz")]
+    for name, rs, band in (("sphere with shedding", shed, (PEAK, math.inf)),
+                           ("sphere without", sphere, None), ("TCOM 71M", tcom, (0.0, PEAK))):
+        rows.append(Row(f"  {name} {za:g}/0 controlled: lateral peak prominence (median)",
+                        "> 50" if band == (PEAK, math.inf) else ("< 50" if band else ""),
+                        med(rs, "aerostat_lateral_peak_prominence"), band))
+    for name, rs in (("sphere with shedding", shed), ("sphere without", sphere), ("TCOM 71M", tcom)):
+        rows.append(Row(f"  {name} {za:g}/0 controlled: CP error in / out [m], aerostat y [m], "
+                        "power [kW] (medians)", "",
+                        f"{med(rs, KEYS[0]):.3f} / {med(rs, KEYS[1]):.3f}, "
+                        f"{med(rs, 'aerostat_max_y_displacement'):.1f}, "
+                        f"{med(rs, 'winch_power_max') / 1e3:.1f}", None))
+    rows.append(Row(f"shedding / no shedding {za:g}/0 controlled: CP error (in + out, median)",
+                    "> 1", (med(shed, KEYS[0]) + med(shed, KEYS[1]))
+                    / (med(sphere, KEYS[0]) + med(sphere, KEYS[1])), (1.0, math.inf)))
     return rows
 
 
