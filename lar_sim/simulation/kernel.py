@@ -103,7 +103,10 @@ def _jit(fn=None, inline: bool = False):
     """@njit(cache=True) with numpy's float error model (inf/nan, as the reference), or the
     plain function when numba is missing (never called then: Simulation falls back). The
     helpers are inlined: a call that passes the model's tuple of arrays costs a reference
-    count update per array, more than the helper's work."""
+    count update per array, more than the helper's work. Inlining does not remove that cost:
+    binding the tuple to the inlined helper's argument still updates every member's count
+    (some 50 calls each way, if only null checks on the borrowed views), so a helper called
+    per point or per plane takes the fields it reads, never the model's tuple."""
     def wrap(f):
         if not AVAILABLE:
             return f
@@ -233,17 +236,17 @@ def _gather(p, y, with_velocity, P, U, G, Gv, R, r, rv):
 
 
 @_jit(inline=True)
-def _wind(p, z, e, gi, gw):
+def _wind(speed, zg, exponent, d, has_gusts, g, z, e, gi, gw):
     """The air velocity at height z with gust station e's gust (WindField.velocity): the
-    Eq. 3.17 mean profile plus the gust series interpolated at (gi, gw) as GustField.at."""
-    hz = min(max(z, 0.0), p.wind_zg)
-    sp = p.wind_speed * (hz * (1.0 / p.wind_zg)) ** p.wind_exp
-    d = p.wind_dir
+    Eq. 3.17 mean profile (speed, gradient height zg, exponent, direction d) plus the gust
+    series g interpolated at (gi, gw) as GustField.at. Called per point: it takes the model's
+    fields, not its tuple (see ``_jit``)."""
+    hz = min(max(z, 0.0), zg)
+    sp = speed * (hz * (1.0 / zg)) ** exponent
     u0 = sp * d[0]
     u1 = sp * d[1]
     u2 = sp * d[2]
-    if p.has_gusts:
-        g = p.gusts
+    if has_gusts:
         u0 = u0 + (g[gi, e, 0] + gw * (g[gi + 1, e, 0] - g[gi, e, 0]))
         u1 = u1 + (g[gi, e, 1] + gw * (g[gi + 1, e, 1] - g[gi, e, 1]))
         u2 = u2 + (g[gi, e, 2] + gw * (g[gi + 1, e, 2] - g[gi, e, 2]))
@@ -276,13 +279,14 @@ def _hull_force(h, q0, q1, q2, rho):
 
 
 @_jit(inline=True)
-def _plane_force(p, i, q0, q1, q2, rho):
+def _plane_force(normal, slope, cd0, induced, area, i, q0, q1, q2, rho):
     """StreamlinedAerostat.plane_forces for plane i (a fin or the bulge, Eq. 5.6, 5.7): lift
     normal to the flow in the plane's chord-normal plane, drag along the flow; nothing when
-    that flow is below 1e-9 m/s."""
-    nx = p.plane_normal[i, 0]
-    ny = p.plane_normal[i, 1]
-    nz = p.plane_normal[i, 2]
+    that flow is below 1e-9 m/s. The planes' parameters (Packed.plane_*) come as arrays, not
+    the model's tuple (see ``_jit``)."""
+    nx = normal[i, 0]
+    ny = normal[i, 1]
+    nz = normal[i, 2]
     un = q0 * nx + q1 * ny + q2 * nz
     vp0 = q0 * 1.0 + un * nx
     vp1 = q0 * 0.0 + un * ny
@@ -293,8 +297,8 @@ def _plane_force(p, i, q0, q1, q2, rho):
     v0 = vp0 / speed
     v1 = vp1 / speed
     v2 = vp2 / speed
-    cl = p.plane_slope[i] * math.atan2(un, -q0)
-    cd = p.plane_cd0[i] + cl * cl * p.plane_induced[i]
+    cl = slope[i] * math.atan2(un, -q0)
+    cd = cd0[i] + cl * cl * induced[i]
     dn = nx * v0 + ny * v1 + nz * v2
     l0 = nx - dn * v0
     l1 = ny - dn * v1
@@ -303,7 +307,7 @@ def _plane_force(p, i, q0, q1, q2, rho):
     l0 = l0 / ln
     l1 = l1 / ln
     l2 = l2 / ln
-    qS = 0.5 * rho * speed * speed * p.plane_area[i]
+    qS = 0.5 * rho * speed * speed * area[i]
     a = qS * cl
     b = qS * cd
     return a * l0 + b * v0, a * l1 + b * v1, a * l2 + b * v2
@@ -328,7 +332,16 @@ def _streamlined(p, y, Rb, gi, gw, rho_cm):
     w1 = y[o + 5]
     w2 = y[o + 6]
     station = p.EA.size + 1
-    u0, u1, u2 = _wind(p, x2, station, gi, gw)
+    wind_dir = p.wind_dir
+    gusts = p.gusts
+    cp = p.plane_cp
+    normal = p.plane_normal
+    slope = p.plane_slope
+    cd0 = p.plane_cd0
+    induced = p.plane_induced
+    area = p.plane_area
+    u0, u1, u2 = _wind(p.wind_speed, p.wind_zg, p.wind_exp, wind_dir, p.has_gusts, gusts, x2,
+                       station, gi, gw)
     d0 = u0 - v0
     d1 = u1 - v1
     d2 = u2 - v2
@@ -341,18 +354,19 @@ def _streamlined(p, y, Rb, gi, gw, rho_cm):
     h = p.hull
     f0 = f1 = f2 = 0.0
     m0 = m1 = m2 = 0.0
-    for k in range(p.plane_area.size + 1):
+    for k in range(area.size + 1):
         if k == 0:  # Eq. 5.5: the hull's centre of pressure
             r0 = h[9] + (h[10] - h[11] * abs(alpha)) * h[13]
             r1 = 0.0
             r2 = h[12]
         else:
-            r0 = p.plane_cp[k - 1, 0]
-            r1 = p.plane_cp[k - 1, 1]
-            r2 = p.plane_cp[k - 1, 2]
+            r0 = cp[k - 1, 0]
+            r1 = cp[k - 1, 1]
+            r2 = cp[k - 1, 2]
         z = x2 + (r0 * Rb[2, 0] + r1 * Rb[2, 1] + r2 * Rb[2, 2])
         rho = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
-        u0, u1, u2 = _wind(p, z, station, gi, gw)
+        u0, u1, u2 = _wind(p.wind_speed, p.wind_zg, p.wind_exp, wind_dir, p.has_gusts, gusts,
+                           z, station, gi, gw)
         d0 = u0 - v0
         d1 = u1 - v1
         d2 = u2 - v2
@@ -362,7 +376,7 @@ def _streamlined(p, y, Rb, gi, gw, rho_cm):
         if k == 0:
             g0, g1, g2 = _hull_force(h, q0, q1, q2, rho)
         else:
-            g0, g1, g2 = _plane_force(p, k - 1, q0, q1, q2, rho)
+            g0, g1, g2 = _plane_force(normal, slope, cd0, induced, area, k - 1, q0, q1, q2, rho)
         f0 += g0
         f1 += g1
         f2 += g2
@@ -419,6 +433,8 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
     ns = p.EA.size
     _EA = p.EA
     _cv = p.cv
+    _wind_dir = p.wind_dir
+    _gusts = p.gusts
     _drag_coef = p.drag_coef
     _seg_weight = p.seg_weight
     _buoy_per_rho = p.buoy_per_rho
@@ -466,7 +482,8 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
     for e in range(npt):  # air density; air velocity relative to the point (Eq. 3.17 + gust)
         z = G[ns + e, 2]
         rho[e] = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
-        u0, u1, u2 = _wind(p, z, e, gi, gw)
+        u0, u1, u2 = _wind(p.wind_speed, p.wind_zg, p.wind_exp, _wind_dir, p.has_gusts, _gusts,
+                           z, e, gi, gw)
         ua[e, 0] = u0 - Gv[ns + e, 0]
         ua[e, 1] = u1 - Gv[ns + e, 1]
         ua[e, 2] = u2 - Gv[ns + e, 2]
