@@ -161,9 +161,11 @@
 
     controller:                  # Eq. 4.6
       law: pid
-      # [s] tcom: 200 Hz. The thesis integrates the law continuously; sampled at 100 Hz, Eq. 4.6
-      # with k_d 6 s has a growing 4.7 Hz mode at zenith 0 (`lar-sim stability`), at 200 Hz none.
-      period: 0.005
+      # [s] tcom: 1 kHz. The thesis integrates the law continuously. Sampled, Eq. 4.6 with these
+      # gains excites the tethers' axial mode at the winches (5-7.5 Hz): at 100 Hz it grows at
+      # zenith 0, at 200 Hz at zenith 60; at 1 kHz neither does, with a margin above 1.2 x the
+      # gains (`lar-sim stability triple_tcom71m --zenith 60`).
+      period: 0.001
       kd: 6.0                    # [s] tcom: Section 5.5's gains, the same for every case
       kp: 30.0
       ki: 3.0                    # [1/s]

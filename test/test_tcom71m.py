@@ -151,3 +151,24 @@ def test_dynamics_from_eq_5_10_settle_at_the_moment_balance():
 def test_unknown_aerostat_model_is_refused():
     with pytest.raises(ScenarioError, match="aerostat.model"):
         scenario.load("triple_sphere").with_overrides(**{"aerostat.model": "zeppelin"})
+
+
+def test_linear_loop_with_the_tcom_heave_mode():
+    """The continuous Eq. 4.6 loop (the right-hand side's states, the aerostat's attitude and
+    body-frame added mass included) and the loop as lar_sim samples it agree: with the mild
+    gains k_d 4 s, k_p 1, k_i 1/s that hold the sphere, the column's heave mode (payload, leash
+    and the 29 t of aerostat and added mass on the tethers' vertical stiffness) grows at about
+    0.05 Hz in both (growth within 2 % of each other); the thesis' k_d 6 s, k_p 30, k_i 3/s
+    sampled at 1 kHz hold it."""
+    from lar_control import GainSchedule
+    from lar_sim.simulation.stability import continuous_modes, sampled_modes
+
+    m = build(scenario.load("triple_tcom71m").with_overrides(**{"wind.turbulence.enabled": False}))
+    eq = statics.equilibrium(m)
+    mild = GainSchedule(4.0, 1.0, 1.0, 0.0, 0.0)
+    c, s = continuous_modes(m, eq, mild)[0], sampled_modes(m, eq, mild)[0]
+    assert c.growth_rate > 0.01 and c.frequency == pytest.approx(0.052, abs=0.005)
+    assert s.growth_rate == pytest.approx(c.growth_rate, rel=0.02)
+    assert s.frequency == pytest.approx(c.frequency, rel=0.02)
+    thesis = GainSchedule(6.0, 30.0, 3.0, 0.0, 0.0)
+    assert continuous_modes(m, eq, thesis)[0].stable and sampled_modes(m, eq, thesis)[0].stable

@@ -33,6 +33,17 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      aw * bz + ax * by - ay * bx + az * bw])
 
 
+def rotated(q0: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """q0 turned by the body-frame rotation vector theta: q0 * exp(theta / 2), normalised (the
+    attitude's three unknowns in a solve or a linearisation about q0)."""
+    angle = float(np.linalg.norm(theta))
+    if angle == 0.0:
+        return np.array(q0, float)
+    dq = np.concatenate(([np.cos(angle / 2)], np.sin(angle / 2) * np.asarray(theta) / angle))
+    q = quat_multiply(q0, dq)
+    return q / np.linalg.norm(q)
+
+
 def quat_rate(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
     """dq/dt = 1/2 q * (0, omega) for the body-frame angular velocity omega."""
     w, x, y, z = q

@@ -5,7 +5,7 @@ Two views of the Eq. 4.6 loop (thesis Section 4.1) about the statics answer, mea
 
 - ``continuous_modes``: the law as the thesis integrates it, l_u1 an algebraic function of the
   state (dL/dt = u . v exact, the integral as three extra ODEs, the ideal winch of Eq. 4.6): the
-  eigenvalues of the 183-state Jacobian.
+  eigenvalues of its Jacobian (183 states for the point bodies, 6 more per rigid body).
 - ``sampled_modes``: what lar_sim actually runs: the real ``lar_control`` controllers, sampled
   every ``controller.period``, commanding winches that reach each command over the next period,
   with the RK4 steps of ``Simulation.advance``. Its one-period map is linearised by central
@@ -27,6 +27,7 @@ from lar_control import GainSchedule, make_controller
 from lar_sim.physics import dynamics
 from lar_sim.physics.environment import WindField
 from lar_sim.physics.model import SystemModel
+from lar_sim.physics.rotations import rotated
 from lar_sim.simulation.integrators import jacobian
 from lar_sim.simulation.stepping import Simulation, WinchState
 
@@ -53,25 +54,41 @@ def _full_gains(gains: GainSchedule) -> GainSchedule:
 
 def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool = True) -> list[Mode]:
     """Eigenvalues of the continuous Eq. 4.6 loop (or the open loop) about ``eq``; drops the
-    three zero eigenvalues of the open loop's integrator states."""
+    three zero eigenvalues of the open loop's integrator states. The state is the right-hand
+    side's (dynamics.rhs: the rigid bodies' moments and a streamlined aerostat's body-frame
+    added mass included), each rigid body's attitude as a rotation vector about its
+    equilibrium attitude (d theta / dt = omega to first order), then the law's integrals."""
     wind = WindField(model.mean_wind)
     low, W = model.lowermost(), model.winches
     Ld = np.linalg.norm(eq.desired_cp - W, axis=1)
     n3 = 3 * model.n_free
+    nr = len(model.rigid)
     g = _full_gains(gains) if control else GainSchedule(0.0, 0.0, 0.0, 0.0, 0.0)
+    y_rest = dynamics.rest_state(model, eq.positions, eq.attitudes)
+    q_eq = [q for q, _ in dynamics.attitudes(model, y_rest)]
+    wake0 = dynamics.wake_state(model, y_rest)
+    n_wake = 0 if wake0 is None else wake0.size
+    inv_mass = dynamics.make_inputs(model, y_rest, eq.l0).inv_mass
+    o = 2 * n3
 
-    def f(t, y):
-        X, V, z = y[:n3].reshape(-1, 3), y[n3:2 * n3].reshape(-1, 3), y[2 * n3:]
+    def f(t, s):
+        X, V = s[:n3].reshape(-1, 3), s[n3:o].reshape(-1, 3)
+        att = [(rotated(q_eq[j], s[o + 6 * j:o + 6 * j + 3]), s[o + 6 * j + 3:o + 6 * j + 6])
+               for j in range(nr)]
+        wake = s[o + 6 * nr:o + 6 * nr + n_wake] if n_wake else None
+        z = s[o + 6 * nr + n_wake:]
         d = X[model.payload] - W
         L = np.linalg.norm(d, axis=1)
         e = Ld - L
         l0 = eq.l0.copy()  # the corrected-sign Eq. 4.6, as lar_control applies it
         l0[low] += g.kd * (-(d @ V[model.payload]) / L) + g.kp * e + g.ki * z
-        F, _ = dynamics.forces(model, t, X, V, l0, wind)
-        mass = dynamics.node_masses(model, X, l0)[:, None]
-        return np.concatenate((V.ravel(), (F / mass).ravel(), e))
+        inp = dynamics.StepInputs(l0=l0, l0_rate=np.zeros_like(l0), t0=0.0, inv_mass=inv_mass)
+        dy = dynamics.rhs(model, t, dynamics.pack(X, V, att, wake), inp, wind)
+        turning = [part for j in range(nr) for part in (att[j][1], dy[o + 7 * j + 4:o + 7 * j + 7])]
+        return np.concatenate([dy[:o]] + turning + [dy[o + 7 * nr:], e])
 
-    y0 = np.concatenate((eq.positions.ravel(), np.zeros(n3), np.zeros(model.n_tethers)))
+    y0 = np.concatenate((eq.positions.ravel(), np.zeros(n3 + 6 * nr), [] if wake0 is None else wake0,
+                         np.zeros(model.n_tethers)))
     lam = np.linalg.eigvals(jacobian(f, 0.0, y0))
     if not control:
         lam = lam[np.abs(lam) > 1e-9]

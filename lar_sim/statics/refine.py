@@ -16,20 +16,9 @@ from lar_sim.errors import StaticsError
 from lar_sim.physics import dynamics
 from lar_sim.physics.environment import WindField
 from lar_sim.physics.model import SystemModel
-from lar_sim.physics.rotations import quat_multiply
+from lar_sim.physics.rotations import rotated
 from lar_sim.statics.equilibrium import Equilibrium
 from lar_sim.statics.numerics import NewtonFailure, newton
-
-
-def _rotate(q0: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """q0 turned by the body-frame rotation vector theta (q0 * exp(theta / 2))."""
-    angle = float(np.linalg.norm(theta))
-    if angle == 0.0:
-        return q0.copy()
-    axis = theta / angle
-    dq = np.concatenate(([np.cos(angle / 2)], np.sin(angle / 2) * axis))
-    q = quat_multiply(q0, dq)
-    return q / np.linalg.norm(q)
 
 
 def refine(model: SystemModel, start: Equilibrium, tol: float | None = None) -> Equilibrium:
@@ -62,7 +51,7 @@ def refine(model: SystemModel, start: Equilibrium, tol: float | None = None) -> 
         l0 = model.equal_segment_lengths(x[n_pos:n_pos + nt])
         qs = list(q_start)
         for n, j in enumerate(turning):
-            qs[j] = _rotate(q_start[j], x[n_pos + nt + 3 * n:n_pos + nt + 3 * n + 3])
+            qs[j] = rotated(q_start[j], x[n_pos + nt + 3 * n:n_pos + nt + 3 * n + 3])
         return X, l0, qs
 
     def residual(x):
