@@ -133,6 +133,19 @@ def test_dynamics_hold_the_moment_balanced_equilibrium():
     assert abs(pitch_deg(q) - pitch_deg(eq.attitudes[-1])) < 1e-6
 
 
+def test_statics_plan_carries_the_aerostat_attitude():
+    """The statics service's plan gives the aerostat's equilibrium attitude as its pose's
+    orientation (the point payload's is the identity)."""
+    from lar_sim.nodes.statics_server import plan_poses
+
+    m = tcom_model()
+    eq = statics.equilibrium(m)
+    payload, aerostat = plan_poses(0.0, m, eq)[:2]
+    o = aerostat["pose"]["orientation"]
+    assert np.allclose([o["w"], o["x"], o["y"], o["z"]], eq.attitudes[-1], atol=1e-12)
+    assert payload["pose"]["orientation"]["w"] == 1.0
+
+
 def test_dynamics_from_eq_5_10_settle_at_the_moment_balance():
     """The thesis' start (pitch from Eq. 5.10, moments not balanced) is not an equilibrium: the
     dynamics pitch the aerostat toward the moment-balanced pitch and reach it within 0.01 deg

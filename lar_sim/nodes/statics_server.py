@@ -8,7 +8,9 @@
   response.plan = the equilibrium shape, one PoseStamped per body and node, frame_id naming it:
   ``payload``, ``aerostat``, ``tether_<i>/node_<k>`` (k = 0 at the winch .. n at the CP) and
   ``leash/node_<k>`` (0 at the payload .. at the aerostat): 2 + n_t (n_ts + 1) + n_ls + 1
-  poses, 38 for the triple tether. An empty plan, and a logged reason, when none exists.
+  poses, 38 for the triple tether; the payload's and the aerostat's orientations are their
+  equilibrium attitudes (identity for a point body). An empty plan, and a logged reason, when
+  none exists.
 - every solve publishes ``/lar/statics/equilibrium`` (JointState, transient-local): names
   tether_1..n with position = unstretched length and effort = winch tension, then cp_x, cp_y,
   cp_z with position = the CP the equilibrium was solved for.
@@ -62,8 +64,8 @@ def check_frame(header) -> None:
 
 def plan_poses(t: float, model, eq) -> list[dict]:
     P = model.extended(eq.positions)
-    out = [msgs.pose_stamped(t, eq.positions[model.payload], "payload"),
-           msgs.pose_stamped(t, eq.positions[model.aerostat], "aerostat")]
+    out = [msgs.pose_stamped(t, eq.positions[b], name, q=eq.attitude_of(model, b))
+           for b, name in ((model.payload, "payload"), (model.aerostat, "aerostat"))]
     for i in range(model.n_tethers):
         for k, idx in enumerate(model.tether_nodes[i]):
             out.append(msgs.pose_stamped(t, P[idx], f"tether_{i + 1}/node_{k}"))

@@ -29,6 +29,14 @@ class Equilibrium:
     details: dict = field(default_factory=dict)
     attitudes: tuple | None = None  # unit quaternion of each rigid body (None: all unrotated)
 
+    def attitude_of(self, model: SystemModel, node: int) -> np.ndarray:
+        """The unit quaternion (w, x, y, z) of the rigid body at a free node (identity for a
+        point body)."""
+        for rn, q in zip(model.rigid, self.attitudes or ()):
+            if rn.node == node:
+                return np.asarray(q, float)
+        return np.array([1.0, 0.0, 0.0, 0.0])
+
     def tether_lengths(self, model: SystemModel) -> np.ndarray:
         return model.tether_lengths(self.l0)
 
