@@ -45,6 +45,14 @@ def rotation_zyz(alpha: float, beta: float, gamma: float) -> np.ndarray:
         [-sb * cg, sb * sg, cb]])
 
 
+def desired_platform_zyz(zenith_deg: float, azimuth_deg: float) -> tuple[float, float, float]:
+    """Section 4.3.2: the payload platform's desired Z-Y-Z set (alpha, beta, gamma) = (theta_az,
+    theta_za, -theta_az) [rad]: alpha and beta point the feed's axis (body z) at the reflector
+    centre, gamma = -theta_az keeps each rim attachment toward its winch."""
+    za, az = math.radians(zenith_deg), math.radians(azimuth_deg)
+    return az, za, -az
+
+
 def quaternion_from_matrix(m: np.ndarray) -> np.ndarray:
     """(x, y, z, w) unit quaternion of a rotation matrix (for geometry_msgs/Pose)."""
     tr = m[0, 0] + m[1, 1] + m[2, 2]

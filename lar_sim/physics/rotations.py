@@ -110,6 +110,37 @@ def zyz_from_matrix(m: np.ndarray) -> tuple[float, float, float]:
     return alpha, beta, gamma
 
 
+# Below this beta [rad] a Z-Y-Z set's alpha and gamma are not separable (Eq. 2.5 turns about the
+# same axis twice): only their sum is reported. 1e-3 rad = 0.06 deg, far below any tilt of interest.
+ZYZ_SEPARABLE_BETA = 1e-3
+
+
+def _wrap(a):
+    """Angles wrapped into [-pi, pi)."""
+    return (np.asarray(a, float) + math.pi) % (2 * math.pi) - math.pi
+
+
+def zyz_error(q: np.ndarray, desired: tuple[float, float, float]) -> np.ndarray:
+    """(alpha, beta, gamma, alpha + gamma) of attitude q minus the desired Z-Y-Z set [rad], each
+    wrapped into [-pi, pi): the thesis' orientation errors (Section 4.3.3, Eq. 2.5). A rotation has
+    two Z-Y-Z sets, (alpha, beta, gamma) and (alpha + pi, -beta, gamma + pi); the one nearer the
+    desired set is taken, so a platform tilted past the desired beta on the far side reads as a
+    negative beta error, not as alpha and gamma errors of 180 deg. The desired set is taken as
+    given even at beta = 0 (the thesis' zenith 0: alpha = gamma = theta_az); where the attitude's
+    own beta is below ZYZ_SEPARABLE_BETA, its alpha and gamma are not separable: their errors are
+    NaN and only alpha + gamma's is defined."""
+    a, b, g = zyz_from_matrix(matrix_from_quat(np.asarray(q, float)))
+    ad, bd, gd = desired
+    branches = [np.array([a - ad, b - bd, g - gd]),
+                np.array([a + math.pi - ad, -b - bd, g + math.pi - gd])]
+    err = min((_wrap(e) for e in branches), key=lambda e: float(e @ e))
+    out = np.append(err, _wrap(a + g - ad - gd))
+    if b < ZYZ_SEPARABLE_BETA:
+        out[0] = out[2] = np.nan
+        out[1] = b - bd
+    return out
+
+
 def quat_from_zyx(psi: float, theta: float, phi: float) -> np.ndarray:
     return quat_from_matrix(rotation_zyx(psi, theta, phi))
 

@@ -1,8 +1,9 @@
 """``lar-sim report run.mcap --out DIR``: the thesis-style figures and a summary of a run.
 
 Figures (PNG): CP error in and out of the focal plane vs time (as the thesis' Figs. 3.10, 4.9,
-4.11), winch tensions vs time (Figs. 4.10, 4.12), aerostat motion, winch power, and the payload
-response spectrum against the gust spectrum at the payload (the low-pass finding of Nahon 1999).
+4.11), winch tensions vs time (Figs. 4.10, 4.12), aerostat motion, winch power, the payload
+platform's Z-Y-Z attitude errors when it turns (Fig. 4.15), and the payload response spectrum
+against the gust spectrum at the payload (the low-pass finding of Nahon 1999).
 Summary (Markdown and JSON): the columns of Table 4.4 (maximum CP error in and out of the focal
 plane), over the whole run and after the controller's start delay and gain ramp, with tensions,
 power and the spectral ratio.
@@ -21,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lar_sim.physics.rotations import matrix_from_quat, zyx_from_matrix
+from lar_sim.physics.geometry import desired_platform_zyz, pointing_of
+from lar_sim.physics.rotations import matrix_from_quat, zyx_from_matrix, zyz_error
 
 from lar_sim.errors import LogError, OutputError
 from lar_sim.io import messages as msgs
@@ -134,6 +136,21 @@ def _control_start(meta: dict) -> float:
         return float(scn["controller"]["start_delay"]) + float(scn["controller"]["gain_ramp_time"])
     except (KeyError, ValueError, TypeError):
         return 0.0
+
+
+def payload_attitude_errors(run: dict) -> np.ndarray:
+    """(t, alpha, beta, gamma, alpha + gamma errors [deg]) of the payload platform against its
+    desired Z-Y-Z set (Section 4.3.2, rotations.zyz_error), one row per /lar/payload/pose message;
+    the desired set from the scenario's pointing (the first pose's when the log has none)."""
+    a = run["data"]["payload_pose"]
+    try:
+        p = json.loads(run["meta"]["scenario"])["pointing"]
+        za, az = float(p["zenith_deg"]), float(p["azimuth_deg"])
+    except (KeyError, ValueError, TypeError):
+        _, za, az = pointing_of(a[0, 1:4])
+    desired = desired_platform_zyz(za, az)
+    err = np.degrees([zyz_error(q, desired) for q in a[:, 4:8]])
+    return np.column_stack([a[:, 0], err])
 
 
 def spectra(t, x, u, nperseg_s: float = 100.0):
@@ -316,6 +333,14 @@ def _write_figures(plt, out_dir: Path, run: dict, s: dict) -> list[str]:
                            ["roll phi", "pitch theta (negative: nose up)", "yaw psi"],
                            "aerostat attitude, Z-Y-X set of Chapter 2 [deg]")
             written.append("aerostat_attitude.png")
+    if "payload_pose" in d and np.ptp(d["payload_pose"][:, 4:8], axis=0).max() > 0:
+        e = payload_attitude_errors(run)  # a 6-DOF platform turns (Figs. 4.15-4.17)
+        cols, labels = [1, 2, 3], [r"$\alpha$", r"$\beta$", r"$\gamma$"]
+        if np.isnan(e[:, 1]).any():  # beta ~ 0 somewhere: only alpha + gamma is defined there
+            cols, labels = cols + [4], labels + [r"$\alpha + \gamma$"]
+        _series_figure(plt, out_dir / "payload_attitude.png", e[:, 0], e[:, cols], labels,
+                       "payload attitude error, Z-Y-Z set (Section 4.3.3) [deg]")
+        written.append("payload_attitude.png")
     if "winches_power" in d:
         p = d["winches_power"]
         _series_figure(plt, out_dir / "power.png", p[:, 0], p[:, 1:] / 1e3, names,
