@@ -14,6 +14,11 @@ no-wind objective (Eq. 4.7, or one of Table 4.2's) subject to the CP balance (Eq
 catenaries (Eq. 4.9) and no slack tether (Eq. 4.10); Block F minimises the length changes
 (Eq. 4.12) subject to the CP balance with them (Eq. 4.11). As in the thesis the optimiser can
 also solve the three-tether case (``statics.block_solver: optimize``).
+
+A rigid payload platform with its tethers on body-fixed points (Section 4.3) gets the thesis'
+compromise (Section 4.3.2.1): the platform at its desired orientation (Section 4.3.2), each
+tether's top at its attachment point there instead of at the CP and the leash's lower end at its
+own; the forces balanced as above, the platform's moments ignored (``refine`` balances them).
 """
 
 from __future__ import annotations
@@ -23,15 +28,30 @@ from scipy.optimize import minimize
 
 from lar_sim.errors import StaticsError
 from lar_sim.physics.dynamics import body_loads
-from lar_sim.physics.geometry import check_pointing, desired_cp
+from lar_sim.physics.geometry import (check_pointing, desired_cp, desired_platform_zyz,
+                                       pointing_of, rotation_zyz)
 from lar_sim.physics.model import SystemModel
-from lar_sim.physics.rotations import matrix_from_quat
+from lar_sim.physics.rotations import matrix_from_quat, quat_from_matrix
 from lar_sim.statics.equilibrium import Equilibrium
 from lar_sim.statics.numerics import NewtonFailure, newton
 from lar_sim.statics import streamlined
 
 
 _EQ_3_12_ITERATIONS = 200  # Eq. 3.12's own iterations before the Newton fallback
+
+
+def platform_targets(model: SystemModel, cp: np.ndarray):
+    """Section 4.3.2.1's compromise for a rigid payload with attachment points: (each tether's
+    top, the leash's lower end, the payload's attitude quaternion) with the platform at ``cp``
+    in its desired orientation (Section 4.3.2); for a point payload (or every attachment at the
+    centre) the tops and the leash end are the CP and the attitude None."""
+    scn = model.scenario
+    tops, leash_point = scn.attachment_points()
+    if scn.payload.body != "rigid" or not (np.any(tops) or np.any(leash_point)):
+        return np.tile(cp, (model.n_tethers, 1)), np.array(cp, float), None
+    _, za, az = pointing_of(cp)
+    R = rotation_zyz(*desired_platform_zyz(za, az))
+    return cp + np.asarray(tops) @ R.T, cp + R @ np.asarray(leash_point), quat_from_matrix(R)
 
 
 def catenary(H, V, L0, EA, w):
@@ -290,12 +310,14 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
         raise StaticsError(f"the aerostat's net lift {T_lz:.0f} N cannot hold the payload "
                            f"({W_p:.0f} N)")
 
+    tops, leash_end, payload_q = platform_targets(model, cp)
+
     # Block B: no-wind elastic catenaries (Eq. 3.1) with the CP balance (Eq. 3.2).
-    d = winches - cp  # CP to winch (Fig. 3.4)
+    d = winches - tops  # CP (or the tether's attachment point) to winch (Fig. 3.4)
     dist = np.linalg.norm(d, axis=1)
     horiz = np.linalg.norm(d[:, :2], axis=1)
     e_h = d[:, :2] / horiz[:, None]  # horizontal unit vector from the CP toward each winch
-    span, rise = horiz, cp[2] - winches[:, 2]
+    span, rise = horiz, tops[:, 2] - winches[:, 2]
     A = (d / dist[:, None]).T  # Eq. 3.3
     # the straight-line tensions (least-norm when redundant: a start for the optimiser)
     T0 = np.linalg.lstsq(A, np.array([0.0, 0.0, -T_lz + W_p]), rcond=None)[0]
@@ -363,8 +385,8 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
 
     def leash_profile(z_guess_shift):
         """Block D6: march the leash down from the aerostat (its attachment point, for a
-        streamlined one); shift so its lower end is the CP."""
-        top = cp + z_guess_shift
+        streamlined one); shift so its lower end is the CP (or the leash's attachment point)."""
+        top = leash_end + z_guess_shift
         for _ in range(20):
             F = aerostat_force(top)
             p = top.copy()
@@ -377,7 +399,7 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
                 tens.append(float(np.linalg.norm(q)))
                 nodes.append(p)
                 F = -F_bot
-            shift = cp - p
+            shift = leash_end - p
             top = top + shift
             if np.linalg.norm(shift) < 1e-10:
                 break
@@ -396,14 +418,14 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
         for inner in range(1, 0 if newton_d4 else _EQ_3_12_ITERATIONS + 1):
             nodes, F_cp, tens = tether_profiles(L0, F_winch)
             top = nodes[:, -1]
-            err = np.linalg.norm(top - cp, axis=1)  # Eq. 3.8
+            err = np.linalg.norm(top - tops, axis=1)  # Eq. 3.8
             if np.all(err <= st.position_tolerance):
                 return nodes, F_cp, tens, F_winch, inner
             # Adaptive alpha: halve where the error grew, grow by 10 % where it shrank.
             alpha = np.where(err > prev, np.maximum(alpha * 0.5, 0.05), np.minimum(alpha * 1.1, 1.0))
             prev = err
             P = top - winches
-            P0 = cp - winches
+            P0 = tops - winches
             Q = alpha[:, None] * P0 + (1 - alpha[:, None]) * P  # Eq. 3.11
             nP, nQ = np.linalg.norm(P, axis=1), np.linalg.norm(Q, axis=1)
             dT = EA * (((nP / L0 - 1) / nP)[:, None] * P - ((nQ / L0 - 1) / nQ)[:, None] * Q)  # 3.12
@@ -416,7 +438,7 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
         newton_d4.append(True)  # the later outer iterations go straight to Newton
         for newton_it in range(1, 51):
             nodes, F_cp, tens = tether_profiles(L0, F_winch)
-            r = nodes[:, -1] - cp
+            r = nodes[:, -1] - tops
             err = np.linalg.norm(r, axis=1)
             if np.all(err <= st.position_tolerance):
                 return nodes, F_cp, tens, F_winch, _EQ_3_12_ITERATIONS + newton_it
@@ -476,10 +498,14 @@ def fitzsimmons(model: SystemModel, cp: np.ndarray, progress=None, solver: str |
     X[model.payload] = cp
     X[model.leash_nodes[1:]] = leash_nodes[1:]
     attitudes = None
+    if payload_q is not None:
+        attitudes = tuple(payload_q if rn.node == model.payload and rn.aero is None
+                          else np.array([1.0, 0, 0, 0]) for rn in model.rigid)
     if aero_q:  # the leash's top is the attachment; the node is the centre of mass
         j, rn = streamlined.aerostat_node(model)
         X[model.aerostat] -= matrix_from_quat(aero_q[0]) @ rn.aero.leash_attachment
-        attitudes = tuple(aero_q[0] if k == j else np.array([1.0, 0, 0, 0])
+        attitudes = tuple(aero_q[0] if k == j else (np.array([1.0, 0, 0, 0]) if attitudes is None
+                                                     else attitudes[k])
                           for k in range(len(model.rigid)))
     l0 = model.equal_segment_lengths(L0)
     seg_t = np.empty(model.n_segments)

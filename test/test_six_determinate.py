@@ -1,0 +1,142 @@
+"""The determinate six-tether system (thesis Section 4.3): the payload platform a 6-DOF disk
+(config/six_determinate.yaml), its attitude reported as the Z-Y-Z set of Eq. 2.5, and the
+uncontrolled, turbulence-free runs of Figs. 4.15-4.17 from the thesis' compromise statics
+(Section 4.3.2.1: the platform at its desired orientation, forces balanced, moments not).
+
+How ours compares with the thesis. The disk's radius and inertia are not in the text: ours is
+the 6 m payload's rim (3 m) and a uniform thin disk of its 500 kg (1125 / 1125 / 2250 kg m^2),
+so the figures match in order only. Measured (20 s, winches held; final beta error, thesis in
+brackets): case 1 (zenith 0) +14.8 deg (12), case 2 (60 / 0) -14.0 deg (14), case 3 (60 / 60)
+-14.5 deg (14), with alpha / gamma errors -8.9 / +4.3 deg in case 3 (the thesis shows some, gives
+no number) and none in cases 1 and 2; the sign says which way the disk tilts (a negative beta
+error: less tilted than desired). The moment-balanced equilibrium with the CP held at the desired
+point (statics ``refine`` from the compromise; a minute or more to solve, so not run here) has
+beta errors of +15.0, -13.9 and -15.0 deg, and alpha / gamma -9.3 / +4.6 deg in case 3: no
+attitude the six held lengths allow balances the moments nearer the desired one. The platform
+settles within 10 s (the thesis: 10-20 s); its first swing dips the lowest winch tension to a few
+hundred newtons (taut throughout).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lar_sim import scenario as scenario_mod
+from lar_sim import statics
+from lar_sim.physics.geometry import desired_platform_zyz, rotation_zyz, winch_positions
+from lar_sim.physics.model import build
+from lar_sim.physics.rotations import matrix_from_quat, quat_from_zyz, zyz_error
+from lar_sim.tools.report import load_run, payload_attitude_errors, write_report
+from lar_sim.tools.run import simulate
+
+CASES = {1: (0.0, 0.0), 2: (60.0, 0.0), 3: (60.0, 60.0)}  # Table 3.3 (Figs. 4.15-4.17)
+DURATION = 20.0  # [s] the thesis' settling takes 10-20 s
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Each case's compromise statics and its open-loop 20 s run (calm wind, winches held),
+    recorded to MCAP and read back as the report reads it."""
+    out = {}
+    base = scenario_mod.load("six_determinate")
+    for case, (za, az) in CASES.items():
+        scn = base.with_overrides(**{"pointing.zenith_deg": za, "pointing.azimuth_deg": az})
+        model = build(scn)
+        eq = statics.equilibrium(model)
+        log = tmp_path_factory.mktemp(f"case{case}") / "run.mcap"
+        res = simulate(scn, DURATION, control=False, out=str(log), start=eq, progress=False)
+        out[case] = dict(model=model, eq=eq, res=res, log=log, run=load_run(log))
+    return out
+
+
+def test_scenario_is_a_disk_with_six_rim_attachments_and_the_compromise_starts_at_the_desired_pose(runs):
+    """Six attachments 3 m from the centre, 60 deg apart, tether i's at its winch's azimuth, the
+    leash at the centre. The compromise statics (Section 4.3.2.1) puts the platform at its desired
+    orientation (alpha, beta, gamma) = (theta_az, theta_za, -theta_az) and each tether's top on its
+    attachment point (to 1 mm, Eq. 3.8's tolerance), with the CP force balanced to Eq. 3.13's."""
+    scn = scenario_mod.load("six_determinate")
+    tops, leash = scn.attachment_points()
+    tops = np.array(tops)
+    assert scn.payload.body == "rigid" and np.allclose(leash, 0.0)
+    np.testing.assert_allclose(np.linalg.norm(tops, axis=1), 3.0, atol=1e-8)
+    np.testing.assert_allclose(tops[:, 2], 0.0)
+    w = winch_positions(scn.tethers)
+    np.testing.assert_allclose(np.degrees(np.arctan2(tops[:, 1], tops[:, 0])),
+                               np.degrees(np.arctan2(w[:, 1], w[:, 0])), atol=1e-7)
+    for case, (za, az) in CASES.items():
+        model, eq = runs[case]["model"], runs[case]["eq"]
+        assert eq.method == "fitzsimmons"
+        assert eq.residual_force <= scn.statics.relaxed_force_tolerance
+        q = eq.attitudes[0]
+        np.testing.assert_allclose(matrix_from_quat(q),
+                                   rotation_zyz(*desired_platform_zyz(za, az)), atol=1e-12)
+        nodes = np.array(eq.node_lists(model))
+        # the node list ends at the payload centre; the top segment's far end is the attachment
+        top_node = nodes[:, -2]
+        attach = eq.positions[model.payload] + tops @ matrix_from_quat(q).T
+        chord = np.linalg.norm(attach - top_node, axis=1)
+        seg = eq.tether_lengths(model) / scn.tether.segments
+        assert np.all(np.abs(chord - seg) / seg < 0.02)  # a stretched segment, 0.8-1.2 % strain
+
+
+def test_zyz_error_takes_the_branch_nearer_the_desired_set_and_only_alpha_plus_gamma_at_beta_0():
+    """Eq. 2.5 has two sets per rotation; a disk tilted 12 deg toward -X at zenith 0 reads as a
+    -12 deg beta error with zero alpha and gamma, not as 180 deg ones; at beta = 0 the attitude's
+    alpha and gamma are not separable (NaN), their sum is."""
+    d0 = desired_platform_zyz(0.0, 0.0)
+    e = np.degrees(zyz_error(quat_from_zyz(math.pi, math.radians(12.0), -math.pi), d0))
+    np.testing.assert_allclose(e, [0.0, -12.0, 0.0, 0.0], atol=1e-9)
+    d = desired_platform_zyz(60.0, 60.0)
+    np.testing.assert_allclose(zyz_error(quat_from_zyz(*d), d), 0.0, atol=1e-9)
+    e = zyz_error(quat_from_zyz(0.3, 0.0, 0.2), d0)
+    assert np.isnan(e[0]) and np.isnan(e[2])
+    np.testing.assert_allclose(e[[1, 3]], [0.0, 0.5], atol=1e-9)
+
+
+def errors(run) -> np.ndarray:
+    """(t, alpha, beta, gamma, alpha + gamma errors [deg]) from the log, as the report plots them."""
+    return payload_attitude_errors(run["run"])
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_symmetric_cases_turn_only_in_beta(runs, case):
+    """Cases 1 and 2: the 180 deg wind runs from tether 1 toward tether 4, tethers 2, 3 mirror 6,
+    5 (Fig. 4.18), so the disk turns about the axis across the wind only: alpha and gamma errors
+    below 1e-3 deg throughout (measured 4e-5 deg: the statics' optimiser is symmetric only to its
+    tolerances), against a beta error of over 10 deg, and no CP error across the wind (below
+    1 mm)."""
+    e = errors(runs[case])
+    assert np.nanmax(np.abs(e[1:, [1, 3]])) <= 1e-3
+    cp = runs[case]["run"]["data"]["cp_error"]
+    assert np.max(np.abs(cp[:, 2])) <= 1e-3
+
+
+@pytest.mark.parametrize("case", [1, 2, 3])
+def test_platform_settles_with_a_beta_error_of_the_thesis_order(runs, case):
+    """From the compromise the moments turn the disk: within the first 2 s beta is off by more
+    than 10 deg; from 10 s on it stays within 0.5 deg of its final value (the thesis: steady in
+    10-20 s); the final beta error is 10-20 deg in size (the thesis' 12 / 14 / 14 deg; ours with
+    our disk are in the module docstring), the CP within 1 m of the desired point, and every
+    tether taut (winch tension above 100 N) throughout."""
+    e = errors(runs[case])
+    t, beta = e[:, 0], e[:, 2]
+    assert np.max(np.abs(beta[t <= 2.0])) > 10.0
+    late = t >= 10.0
+    assert np.max(np.abs(beta[late] - beta[-1])) <= 0.5
+    assert 10.0 <= abs(beta[-1]) <= 20.0
+    cp = runs[case]["run"]["data"]["cp_error"]
+    assert np.linalg.norm(cp[-1, 1:]) <= 1.0
+    assert runs[case]["res"]["tension_min"] > 100.0
+
+
+def test_case_3_turns_in_all_three_angles_and_the_report_plots_them(runs, tmp_path):
+    """Case 3 (zenith 60, azimuth 60) is not symmetric: alpha and gamma errors settle at a few
+    degrees (more than 1), and ``lar-sim report`` writes payload_attitude.png for the run."""
+    e = errors(runs[3])
+    assert np.all(np.abs(e[-1, [1, 3]]) > 1.0) and np.all(np.abs(e[-1, [1, 3]]) < 20.0)
+    s = write_report(runs[3]["log"], tmp_path / "report")
+    assert s["name"] == "six_determinate"
+    assert (tmp_path / "report" / "payload_attitude.png").stat().st_size > 0
