@@ -144,6 +144,9 @@ def test_statics_plan_carries_the_aerostat_attitude():
     o = aerostat["pose"]["orientation"]
     assert np.allclose([o["w"], o["x"], o["y"], o["z"]], eq.attitudes[-1], atol=1e-12)
     assert payload["pose"]["orientation"]["w"] == 1.0
+    summary = eq.summary(m)  # lar-sim statics --json
+    assert np.allclose(summary["aerostat_attitude"], eq.attitudes[-1], atol=1e-12)
+    assert summary["payload_attitude"] == [1.0, 0.0, 0.0, 0.0]
 
 
 def test_dynamics_from_eq_5_10_settle_at_the_moment_balance():

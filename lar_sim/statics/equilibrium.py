@@ -60,6 +60,9 @@ class Equilibrium:
             "residual_force": self.residual_force,
             "iterations": self.iterations,
             "desired_cp": self.desired_cp.tolist(),
+            # unit quaternions (w, x, y, z); the identity for a point body
+            "payload_attitude": self.attitude_of(model, model.payload).tolist(),
+            "aerostat_attitude": self.attitude_of(model, model.aerostat).tolist(),
             **self.details,
         }
 
