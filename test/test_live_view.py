@@ -148,7 +148,8 @@ def test_the_view_forwards_the_bytes_as_published():
 
 
 def test_bringup_view_serves_the_running_graph(procs, tmp_path):
-    """20 s of triple_sphere_gusts (zenith 60, turbulence, closed loop, lockstep) with --view:
+    """60 s of triple_sphere_gusts (zenith 60, turbulence, closed loop, lockstep; long enough
+    that the graph still runs while the client collects, with the compiled kernel) with --view:
     the client sees every series the layout docs/foxglove_layout.json plots (a finite number),
     the tether tensions (tether_1..3, taut: 1 kN .. 1 MN, finite), the tether
     lengths inside the winch range, the CP error (finite, within 5 m), the MarkerArray in frame
@@ -158,7 +159,7 @@ def test_bringup_view_serves_the_running_graph(procs, tmp_path):
     port = free_port()
     log = tmp_path / "bringup.log"
     p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup", "triple_sphere_gusts",
-                     "--duration", "20", "--view", "--view-port", str(port)], log)
+                     "--duration", "60", "--view", "--view-port", str(port)], log)
     try:
         info, got, times = collect(port, {"/lar/winches/state": 5, "/lar/cp_error": 5,
                                           "/lar/markers": 2, "/lar/winches/power": 2})

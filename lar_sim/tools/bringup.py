@@ -8,8 +8,10 @@ when the simulator stops after --duration simulated seconds it shuts the rest do
 
 Every argument, and --out, is checked before anything starts, and so is the ROS domain: where
 a simulator already runs, this graph's controllers would command its winches, so bring-up
-refuses (exit status 2). It supervises what it started: a child that exits before the
-simulator has finished its run stops the rest, and bring-up exits 1 naming it.
+refuses (exit status 2; so does the simulator, and bring-up passes its refusal on as exit 2
+when discovery showed the other one only to the simulator). It supervises what it started: a
+child that exits before the simulator has finished its run stops the rest, and bring-up exits 1
+naming it.
 """
 
 from __future__ import annotations
@@ -228,4 +230,6 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
                else f"before {duration:g} s (how far is not known)")
     print(f"{head}: {'interrupted' if failed is None else 'stopped early'} {how_far}, "
           f"after {wall:.1f} s wall", file=sys.stderr)
+    if failed == ("simulator", 2):  # it refused its start (another simulator, found by its own
+        return 2                    # check when this one's discovery had not seen it yet)
     return 1 if failed is not None else 130
