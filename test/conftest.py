@@ -53,3 +53,13 @@ def cli_env():
     env = dict(os.environ)
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     return env
+
+
+@pytest.fixture
+def procs():
+    """The processes a node test starts, each stopped by its pid afterwards (test/rosproc.py)."""
+    from rosproc import Procs
+
+    p = Procs()
+    yield p
+    p.stop_all()

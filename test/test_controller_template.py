@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from rosproc import ROOT, Procs, isolate_domain
+from rosproc import ROOT, isolate_domain
 
 isolate_domain()
 pytest.importorskip("rclpy")
@@ -20,13 +20,6 @@ from lar_sim.tools.run import simulate  # noqa: E402
 
 GUIDE = ROOT / "docs" / "write_a_controller.md"
 TEMPLATE = ROOT / "examples" / "my_controller.py"
-
-
-@pytest.fixture
-def procs():
-    p = Procs()
-    yield p
-    p.stop_all()
 
 
 def max_errors(log, t_from=0.0):

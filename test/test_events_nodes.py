@@ -10,20 +10,13 @@ import subprocess
 import sys
 
 import pytest
-from rosproc import ROOT, Procs, env, isolate_domain, scenario_file
+from rosproc import ROOT, env, isolate_domain, scenario_file
 
 isolate_domain()
 pytest.importorskip("rclpy")
 
 from lar_sim.io import mcap_log  # noqa: E402
 from lar_sim.io.messages import FAILED_SUFFIX  # noqa: E402
-
-
-@pytest.fixture
-def procs():
-    p = Procs()
-    yield p
-    p.stop_all()
 
 
 def cut_scenario(tmp_path, t_cut: float):

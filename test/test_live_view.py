@@ -15,7 +15,7 @@ import struct
 import sys
 
 import pytest
-from rosproc import ROOT, Procs, isolate_domain
+from rosproc import ROOT, isolate_domain
 
 isolate_domain()
 pytest.importorskip("rclpy")
@@ -29,13 +29,6 @@ SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk's server speaks (ws-protoco
 MESSAGE_DATA, TIME = 1, 2  # binary opcodes of the server's frames
 GUARD = 90.0  # seconds: a hang guard on the whole exchange, not a timing claim
 LAYOUT = ROOT / "docs" / "foxglove_layout.json"
-
-
-@pytest.fixture
-def procs():
-    p = Procs()
-    yield p
-    p.stop_all()
 
 
 def free_port() -> int:

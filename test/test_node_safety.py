@@ -16,7 +16,7 @@ import types
 from pathlib import Path
 
 import pytest
-from rosproc import ROOT, Procs, isolate_domain, scenario_file, wait_for
+from rosproc import ROOT, isolate_domain, scenario_file, wait_for
 
 BASE = isolate_domain()
 rclpy = pytest.importorskip("rclpy")
@@ -28,13 +28,6 @@ from lar_sim.errors import LarSimError, OutputError, UsageError  # noqa: E402
 
 LAUNCH = ROOT / "launch" / "lar_sim.launch.py"
 _domains = itertools.count(1)
-
-
-@pytest.fixture
-def procs():
-    p = Procs()
-    yield p
-    p.stop_all()
 
 
 @pytest.fixture

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from rosproc import TURBULENT, Procs, isolate_domain, scenario_file, series, wait_for
+from rosproc import TURBULENT, isolate_domain, scenario_file, series, wait_for
 
 isolate_domain()
 rclpy = pytest.importorskip("rclpy")
@@ -20,13 +20,6 @@ rclpy = pytest.importorskip("rclpy")
 from lar_sim.io import mcap_log  # noqa: E402
 from lar_sim import scenario as scenario_mod  # noqa: E402
 from lar_sim.tools.run import simulate  # noqa: E402
-
-
-@pytest.fixture
-def procs():
-    p = Procs()
-    yield p
-    p.stop_all()
 
 
 @pytest.fixture(scope="module")
