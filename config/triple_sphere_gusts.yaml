@@ -161,6 +161,11 @@
 
     controller:                  # Eq. 4.6
       law: pid
+      # What each tether's law regulates: cp, the winch-to-CP distance (Eq. 4.5); attachments,
+      # the winch-to-attachment distance, its target the attachment point at the desired CP and
+      # orientation (Eq. 4.15-4.16, the determinate system of Section 4.3.2.2). The same for a
+      # point payload, whose attachments are its centre.
+      target: cp
       period: 0.01               # [s] 100 Hz; the thesis integrates the law continuously
       kd: 4.0                    # [s] gusts: Section 4.2.9's gains for zenith 60 deg
       kp: 1.0

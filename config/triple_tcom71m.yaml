@@ -161,6 +161,11 @@
 
     controller:                  # Eq. 4.6
       law: pid
+      # What each tether's law regulates: cp, the winch-to-CP distance (Eq. 4.5); attachments,
+      # the winch-to-attachment distance, its target the attachment point at the desired CP and
+      # orientation (Eq. 4.15-4.16, the determinate system of Section 4.3.2.2). The same for a
+      # point payload, whose attachments are its centre.
+      target: cp
       # [s] tcom: 1 kHz. The thesis integrates the law continuously. Sampled, Eq. 4.6 with these
       # gains excites the tethers' axial mode at the winches (5-7.5 Hz): at 100 Hz it grows at
       # zenith 0, at 200 Hz at zenith 60; at 1 kHz neither does, with a margin above 1.2 x the

@@ -238,6 +238,7 @@ class Winch:
 @dataclass(frozen=True)
 class Controller:
     law: str  # "pid" (Eq. 4.6) or "scheduled"
+    target: str  # "cp" (Eq. 4.5) or "attachments" (Eq. 4.15-4.16)
     period: float  # [s]
     kd: float  # [s]
     kp: float  # [-]
@@ -529,6 +530,7 @@ CHOICES: dict[str, tuple] = {
     "atmosphere.model": ("isa", "constant"),
     "integrator.method": ("rk4",),
     "controller.law": ("pid", "scheduled"),
+    "controller.target": ("cp", "attachments"),
     "payload.body": ("point", "rigid"),
     "aerostat.model": ("sphere", "tcom71m"),
     "aerostat.vortex_shedding": ("none", "wake_oscillator"),
