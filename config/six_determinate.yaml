@@ -175,7 +175,11 @@
       # orientation (Eq. 4.15-4.16, the determinate system of Section 4.3.2.2). The same for a
       # point payload, whose attachments are its centre.
       target: attachments
-      period: 0.01               # [s] 100 Hz; the thesis integrates the law continuously
+      # [s] 500 Hz. The thesis integrates the law continuously. Sampled at 100 Hz, Eq. 4.17's rate
+      # term on the rim attachments (k_d 4 s) makes a 12 Hz mode of the disk grow (6.9-8.8 1/s at
+      # cases 1-2; 200 Hz: 1.4 1/s at 14 Hz); at 500 Hz every mode decays (least damped -0.002 1/s;
+      # lar_sim.simulation.stability.sampled_modes, test_six_determinate).
+      period: 0.002
       kd: 4.0                    # [s] Section 4.3.3 (all tethers above 1000 N)
       kp: 5.0                    # Section 4.3.3
       ki: 0.0                    # [1/s] Section 4.3.3

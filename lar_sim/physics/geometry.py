@@ -53,6 +53,15 @@ def desired_platform_zyz(zenith_deg: float, azimuth_deg: float) -> tuple[float, 
     return az, za, -az
 
 
+def desired_attachment(cp_desired, body_point) -> np.ndarray:
+    """Eq. 4.15: where a body-fixed attachment point r_i should be, p_d = p_CP + R(alpha, beta,
+    gamma) r_i, with the platform at the desired CP and its desired orientation there (Section
+    4.3.2, the Z-Y-Z set of ``desired_platform_zyz`` at the CP's zenith and azimuth)."""
+    cp_desired = np.asarray(cp_desired, dtype=float)
+    _, za, az = pointing_of(cp_desired)
+    return cp_desired + rotation_zyz(*desired_platform_zyz(za, az)) @ np.asarray(body_point, float)
+
+
 def quaternion_from_matrix(m: np.ndarray) -> np.ndarray:
     """(x, y, z, w) unit quaternion of a rotation matrix (for geometry_msgs/Pose)."""
     tr = m[0, 0] + m[1, 1] + m[2, 2]

@@ -21,7 +21,7 @@ from lar_control.feedforward import FeedForward
 from lar_control.pid import GainSchedule, make_controller
 from lar_sim import statics
 from lar_sim.errors import LarSimError
-from lar_sim.physics.geometry import check_pointing, pointing_of
+from lar_sim.physics.geometry import check_pointing, desired_attachment, pointing_of
 from lar_sim.physics.model import SystemModel, build
 from lar_sim.simulation.slew import SlewPath
 
@@ -121,6 +121,21 @@ def plan(model: SystemModel, current: Repointing, target, t0: float) -> Repointi
                         p.slew_acceleration_deg_s2)
 
 
+def controlled_point(scn, index: int):
+    """The body-fixed point whose winch distance tether ``index``'s law regulates: its platform
+    attachment r_i when ``controller.target`` is attachments and the payload is rigid (Section
+    4.3.2.2, Eq. 4.16), else None (the CP, Eq. 4.5)."""
+    if scn.controller.target != "attachments" or scn.payload.body != "rigid":
+        return None
+    return np.asarray(scn.attachment_points()[0][index], dtype=float)
+
+
+def control_target(cp_desired, body_point) -> np.ndarray:
+    """The law's target: the desired CP, or Eq. 4.15's desired attachment position there."""
+    return (np.asarray(cp_desired, dtype=float) if body_point is None
+            else desired_attachment(cp_desired, body_point))
+
+
 class TetherControl:
     """One winch controller as the graph and the headless run both compute it: Eq. 4.6 (the
     scenario's law) on the desired CP of the re-pointing in force at the measurement's time,
@@ -136,6 +151,7 @@ class TetherControl:
                                    first.end_lengths[index], GainSchedule.from_scenario(scn.controller),
                                    scn.controller.period, first.path.end, (w.min_length, w.max_length))
         self.answered = -math.inf  # time of the newest measurement answered
+        self.body_point = controlled_point(scn, index)
 
     def follow(self, rep: Repointing) -> str | None:
         """Take an announcement; a warning when it starts before a measurement already answered
@@ -158,7 +174,7 @@ class TetherControl:
             self._feed = (rep, rep.feed_forward(self.winch, self.index))
         self.pid.initial_length = self._feed[1].base_length(sp)
         self.answered = max(self.answered, t)
-        return self.pid.update(t, top, sp, velocity)
+        return self.pid.update(t, top, control_target(sp, self.body_point), velocity)
 
 
 def aim(sim, cp) -> None:

@@ -27,8 +27,9 @@ from lar_control import GainSchedule, make_controller
 from lar_sim.physics import dynamics
 from lar_sim.physics.environment import WindField
 from lar_sim.physics.model import SystemModel
-from lar_sim.physics.rotations import rotated
+from lar_sim.physics.rotations import matrix_from_quat, rotated
 from lar_sim.simulation.integrators import jacobian
+from lar_sim.simulation.repointing import control_target, controlled_point
 from lar_sim.simulation.stepping import Simulation, WinchState
 
 
@@ -52,6 +53,32 @@ def _full_gains(gains: GainSchedule) -> GainSchedule:
     return GainSchedule(gains.kd, gains.kp, gains.ki, 0.0, 0.0)
 
 
+def _without(lam: np.ndarray, value: complex, count: int) -> np.ndarray:
+    """``lam`` less the ``count`` eigenvalues nearest ``value``: with k_i = 0 the law's integrals
+    feed nothing back (the Jacobian is block triangular), so they add exactly that many
+    eigenvalues at 0 (continuous) or multipliers at 1 (sampled), which are not modes of the loop."""
+    keep = np.ones(lam.size, bool)
+    keep[np.argsort(np.abs(lam - value))[:count]] = False
+    return lam[keep]
+
+
+def _tops(model: SystemModel, X, V, att, body_points):
+    """Each tether's controlled point and its velocity: the CP, or (a rigid platform, Eq. 4.16)
+    its attachment p + R r_i moving at v + R (omega x r_i)."""
+    p, v = X[model.payload], V[model.payload]
+    tops = np.tile(p, (model.n_tethers, 1))
+    vel = np.tile(v, (model.n_tethers, 1))
+    for j, rn in enumerate(model.rigid):
+        if rn.node != model.payload:
+            continue
+        R, w = matrix_from_quat(att[j][0]), att[j][1]
+        for i, b in enumerate(body_points):
+            if b is not None:
+                tops[i] += R @ b
+                vel[i] += R @ np.cross(w, b)
+    return tops, vel
+
+
 def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool = True) -> list[Mode]:
     """Eigenvalues of the continuous Eq. 4.6 loop (or the open loop) about ``eq``; drops the
     three zero eigenvalues of the open loop's integrator states. The state is the right-hand
@@ -60,7 +87,8 @@ def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool 
     equilibrium attitude (d theta / dt = omega to first order), then the law's integrals."""
     wind = WindField(model.mean_wind)
     low, W = model.lowermost(), model.winches
-    Ld = np.linalg.norm(eq.desired_cp - W, axis=1)
+    points = [controlled_point(model.scenario, i) for i in range(model.n_tethers)]
+    Ld = np.linalg.norm(np.array([control_target(eq.desired_cp, b) for b in points]) - W, axis=1)
     n3 = 3 * model.n_free
     nr = len(model.rigid)
     g = _full_gains(gains) if control else GainSchedule(0.0, 0.0, 0.0, 0.0, 0.0)
@@ -77,11 +105,12 @@ def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool 
                for j in range(nr)]
         wake = s[o + 6 * nr:o + 6 * nr + n_wake] if n_wake else None
         z = s[o + 6 * nr + n_wake:]
-        d = X[model.payload] - W
+        tops, vel = _tops(model, X, V, att, points)
+        d = tops - W
         L = np.linalg.norm(d, axis=1)
         e = Ld - L
         l0 = eq.l0.copy()  # the corrected-sign Eq. 4.6, as lar_control applies it
-        l0[low] += g.kd * (-(d @ V[model.payload]) / L) + g.kp * e + g.ki * z
+        l0[low] += g.kd * (-np.sum(d * vel, axis=1) / L) + g.kp * e + g.ki * z
         inp = dynamics.StepInputs(l0=l0, l0_rate=np.zeros_like(l0), t0=0.0, inv_mass=inv_mass)
         dy = dynamics.rhs(model, t, dynamics.pack(X, V, att, wake), inp, wind)
         turning = [part for j in range(nr) for part in (att[j][1], dy[o + 7 * j + 4:o + 7 * j + 7])]
@@ -92,6 +121,8 @@ def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool 
     lam = np.linalg.eigvals(jacobian(f, 0.0, y0))
     if not control:
         lam = lam[np.abs(lam) > 1e-9]
+    elif g.ki == 0:
+        lam = _without(lam, 0.0, model.n_tethers)
     return _sorted_modes(lam)
 
 
@@ -113,6 +144,7 @@ def sampled_modes(model: SystemModel, eq, gains: GainSchedule, law: str = "pid",
              for i in range(nt)]
     ny = sim.y.size
     low = sim.lower
+    targets = [control_target(eq.desired_cp, controlled_point(model.scenario, i)) for i in range(nt)]
 
     def period_map(s):
         y, l_low, L_prev, integral = s[:ny], s[ny:ny + nt], s[ny + nt:ny + 2 * nt], s[ny + 2 * nt:]
@@ -126,14 +158,16 @@ def sampled_modes(model: SystemModel, eq, gains: GainSchedule, law: str = "pid",
         for i, c in enumerate(ctrls):
             c.set_state(integral[i], L_prev[i], 0.0)
             v = meas.top_velocities[i] if rate == "velocity" else None
-            commands[i] = c.update(T, meas.top_positions[i], eq.desired_cp, v)
+            commands[i] = c.update(T, meas.top_positions[i], targets[i], v)
         sim.advance(expect_commands=True, commands=commands)
         memory = [c.state() for c in ctrls]
         return np.concatenate((d.y, d.l0[low], [m[1] for m in memory], [m[0] for m in memory]))
 
-    L0 = np.linalg.norm(eq.positions[model.payload] - model.winches, axis=1)
+    L0 = np.linalg.norm(sim.measure().top_positions - model.winches, axis=1)
     s0 = np.concatenate((dynamics.rest_state(model, eq.positions, eq.attitudes), eq.l0[low],
                          L0, np.zeros(nt)))
     mu = np.linalg.eigvals(jacobian(lambda _t, s: period_map(s), 0.0, s0))
     mu = mu[np.abs(mu) > 1e-12]
+    if g.ki == 0:
+        mu = _without(mu, 1.0, nt)
     return _sorted_modes(np.log(mu.astype(complex)) / T)

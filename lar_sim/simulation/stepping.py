@@ -150,7 +150,7 @@ class Measurement:
     payload_velocity: np.ndarray
     aerostat_position: np.ndarray
     aerostat_velocity: np.ndarray
-    top_positions: np.ndarray  # (n_t, 3) each tether's top node (all equal: the CP)
+    top_positions: np.ndarray  # (n_t, 3) each tether's top: the CP, or its platform attachment
     top_velocities: np.ndarray  # (n_t, 3) their velocities
     lengths: np.ndarray  # (n_t,) total unstretched length of each tether
     reel_rates: np.ndarray  # (n_t,)
@@ -281,12 +281,20 @@ class Simulation:
         unrotated = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
         q, _ = turning.get(m.payload, unrotated)
         qa, wa = turning.get(m.aerostat, unrotated)
+        # Each tether's top: the payload centre, or on a rigid platform its attachment point
+        # p + R r_i moving at v + R (omega x r_i) (Eq. 4.16's p^i)
+        tops = np.repeat(X[m.payload][None, :], m.n_tethers, axis=0)
+        top_v = np.repeat(V[m.payload][None, :], m.n_tethers, axis=0)
+        for rn in m.rigid:
+            if rn.node == m.payload:
+                R, b = matrix_from_quat(q), rn.body.attachments[:m.n_tethers]
+                tops += b @ R.T
+                top_v += np.cross(turning[m.payload][1], b) @ R.T
         w = d.winch
         return Measurement(
             t=d.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),
             aerostat_position=X[m.aerostat].copy(), aerostat_velocity=V[m.aerostat].copy(),
-            top_positions=np.repeat(X[m.payload][None, :], m.n_tethers, axis=0),
-            top_velocities=np.repeat(V[m.payload][None, :], m.n_tethers, axis=0),
+            top_positions=tops, top_velocities=top_v,
             lengths=w.total.copy(), reel_rates=w.rate.copy(),
             winch_tensions=winch_t, top_tensions=f[m.tether_segments[:, -1]],
             leash_tension=float(f[m.leash_segments[0]]),
