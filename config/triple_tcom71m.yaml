@@ -151,7 +151,16 @@
       # the Eq. 4.6 gains of Section 4.2.9 saturate them at zenith 60 deg and the CP swings by
       # metres (measured, see README).
       max_rate: 5.0              # [m/s]
-      max_acceleration: 50.0     # [m/s^2]
+      # tcom: 1000 (the largest the scenario accepts), not the sphere's 50: with Section 5.5's
+      # k_d 6 s the winch must follow the tethers' 4-5 Hz axial mode, and a winch that brakes
+      # time-optimally on its target (v <= sqrt(2 a |error|), stepping.Winches.plan) lags by
+      # about v^2 / (2a), a phase lag of ~ V omega / (2a) at reel amplitude V: 14 deg at 1 m/s
+      # and 4 Hz for 50 m/s^2, enough to destabilise that mode once turbulence drives the reels
+      # at ~1 m/s. Seed 1, controlled 0/0: with 50 and with 200 the reels saturate from 107 and
+      # 110 s and the CP is lost; with 1000 the 4 Hz content stays at 1 % of the reel-rate power
+      # and the loop holds (to 152 s, see docs/tcom71m.txt for what happens then). The thesis'
+      # winch is ideal; 1000 keeps this lag below 1 deg (measured, issue 12).
+      max_acceleration: 1000.0   # [m/s^2]
       # Commands outside [min_length, max_length] (total unstretched length) are rejected. The
       # longest tether of the workspace is ~1650 m (zenith 60 deg on the far side), the shortest
       # ~800 m; the bounds leave room for transients and catch nonsense (a 1e6 m command).
