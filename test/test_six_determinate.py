@@ -26,7 +26,7 @@ import pytest
 
 from lar_sim import scenario as scenario_mod
 from lar_sim import statics
-from lar_sim.physics.geometry import desired_platform_zyz, rotation_zyz, winch_positions
+from lar_sim.physics.geometry import desired_cp, desired_platform_zyz, rotation_zyz, winch_positions
 from lar_sim.physics.model import build
 from lar_sim.physics.rotations import matrix_from_quat, quat_from_zyz, zyz_error
 from lar_sim.tools.report import load_run, payload_attitude_errors, write_report
@@ -140,3 +140,158 @@ def test_case_3_turns_in_all_three_angles_and_the_report_plots_them(runs, tmp_pa
     s = write_report(runs[3]["log"], tmp_path / "report")
     assert s["name"] == "six_determinate"
     assert (tmp_path / "report" / "payload_attitude.png").stat().st_size > 0
+
+
+def test_each_tether_top_is_measured_at_its_attachment(runs):
+    """Eq. 4.16's p^i: with the platform turned, the simulator reports each tether's top at its
+    rim attachment p + R r_i (3 m from the centre), moving at v + R (omega x r_i): the velocity
+    agrees with the positions' central difference over one period to 1e-3 m/s."""
+    from lar_sim.simulation.stepping import Simulation
+
+    model, eq = runs[3]["model"], runs[3]["eq"]
+    sim = Simulation(model, eq)
+    for _ in range(50):  # 0.1 s: the disk starts to turn (tens of deg/s within a second)
+        sim.advance()
+    before = sim.measure()
+    sim.advance()
+    now = sim.measure()
+    sim.advance()
+    after = sim.measure()
+    tops, _ = model.scenario.attachment_points()
+    q = now.payload_attitude
+    np.testing.assert_allclose(now.top_positions,
+                               now.payload_position + np.array(tops) @ matrix_from_quat(q).T,
+                               atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(now.top_positions - now.payload_position, axis=1),
+                               3.0, atol=1e-9)
+    spin = np.linalg.norm(now.top_velocities - now.payload_velocity, axis=1)
+    assert spin.max() > 1e-2  # the rim moves relative to the centre
+    diff = (after.top_positions - before.top_positions) / (2 * sim.period)
+    np.testing.assert_allclose(now.top_velocities, diff, atol=1e-3)
+
+
+def test_the_law_targets_eq_4_15s_attachment_points():
+    """controller.target attachments (Eq. 4.15-4.16): each law's target is the attachment at the
+    desired CP and orientation, p_CP + R(alpha, beta, gamma) r_i; from the compromise statics,
+    whose tether tops sit on exactly those points, every error L_d - L is within Eq. 3.8's 1 mm,
+    while the CP target would read the 3 m rim offset as an error of metres."""
+    from lar_sim.physics.geometry import desired_attachment
+    from lar_sim.simulation.repointing import Repointing, TetherControl, control_target
+    from lar_sim.simulation.stepping import Simulation
+
+    scn = scenario_mod.load("six_determinate").with_overrides(**{"pointing.zenith_deg": 60.0,
+                                                                 "pointing.azimuth_deg": 60.0})
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    meas = Simulation(model, eq).measure()
+    hold = Repointing.hold(eq.desired_cp, eq.tether_lengths(model))
+    tops, _ = scn.attachment_points()
+    R = rotation_zyz(*desired_platform_zyz(60.0, 60.0))
+    for i in range(6):
+        c = TetherControl(scn, model.winches, i, hold)
+        target = control_target(eq.desired_cp, c.body_point)
+        np.testing.assert_allclose(target, eq.desired_cp + R @ np.array(tops[i]), atol=1e-12)
+        np.testing.assert_allclose(target, desired_attachment(eq.desired_cp, tops[i]), atol=1e-12)
+        assert abs(c.pid.error(meas.top_positions[i], target)) <= 1e-3
+        assert abs(c.pid.error(meas.top_positions[i], eq.desired_cp)) > 0.5
+    cp_only = TetherControl(scn.with_overrides(**{"controller.target": "cp"}), model.winches, 0, hold)
+    assert cp_only.body_point is None
+
+
+def test_straight_tethers_make_the_layout_architecturally_singular():
+    """Six rim attachments matched to six winches at the same azimuths are two planar hexagons
+    related by a scaling: with straight tethers the structure matrix (force and moment of unit
+    tensions) has rank 5 at every CP and attitude (smallest / largest singular value below
+    1e-12 at the desired orientation of all three cases and at random poses), the architecture
+    singularity of lar_sim.statics.workspace. Turning the hexagon on the disk keeps it singular
+    (still a similarity); pairing the attachments, tether i at 60 (i - 1) -+ 20 deg (a
+    semi-regular hexagon, the usual Gough-Stewart layout), breaks it: ratio above 1e-3 (measured
+    0.017-0.12)."""
+    from lar_sim.statics.workspace import straight_structure_matrix
+
+    scn = scenario_mod.load("six_determinate")
+    w = winch_positions(scn.tethers)
+    tops = np.array(scn.attachment_points()[0])
+    rng = np.random.default_rng(7)
+
+    def ratio(points, cp, R):
+        s = np.linalg.svd(straight_structure_matrix(w, points, cp, R), compute_uv=False)
+        return s[-1] / s[0]
+
+    poses = [(desired_cp(500.0, za, az), rotation_zyz(*desired_platform_zyz(za, az)))
+             for za, az in CASES.values()]
+    poses += [(desired_cp(500.0, rng.uniform(0, 60), rng.uniform(0, 360)),
+               rotation_zyz(*rng.uniform(-1, 1, 3))) for _ in range(5)]
+    for cp, R in poses:
+        assert ratio(tops, cp, R) < 1e-12
+    turned = tops @ rotation_zyz(math.radians(20.0), 0.0, 0.0).T
+    ang = np.radians([60.0 * i + (20.0 if i % 2 else -20.0) for i in range(6)])
+    paired = np.column_stack([3.0 * np.cos(ang), 3.0 * np.sin(ang), np.zeros(6)])
+    for cp, R in poses:
+        assert ratio(turned, cp, R) < 1e-12
+        assert ratio(paired, cp, R) > 1e-3
+
+
+def test_with_sag_the_desired_orientation_needs_a_pushing_tether(runs):
+    """Sag turns each top direction off its chord and makes the structure matrix invertible, but
+    the tensions that would hold the platform at its desired orientation (Eq. 4.14's moment
+    balance, lar_sim.statics.workspace) include a negative one in each case of Table 3.3: no
+    moment-balanced equilibrium with taut tethers exists at the desired orientation, which is
+    why the thesis' solvers failed (Section 4.3.2.1)."""
+    from lar_sim.statics.workspace import Platform
+
+    for case in CASES:
+        platform = Platform.of(runs[case]["model"], runs[case]["eq"])
+        t = platform.tensions(platform.desired)
+        assert np.isfinite(t).all() and t.min() < -1000.0
+
+
+@pytest.mark.long
+def test_sampling_the_attachment_law_at_100_hz_destabilises_a_12_hz_mode():
+    """Eq. 4.17's rate term on the rim attachments (k_d 4 s, k_p 5, k_i 0): sampled at 100 Hz a
+    mode near 12 Hz grows (measured 6.9 1/s at case 2); at the scenario's 500 Hz every mode
+    decays (least damped about -0.002 1/s)."""
+    from lar_control import GainSchedule
+    from lar_sim.simulation.stability import sampled_modes
+
+    base = scenario_mod.load("six_determinate").with_overrides(**{"pointing.zenith_deg": 60.0})
+    assert base.controller.period == 0.002
+    for period, grows in ((0.01, True), (0.002, False)):
+        scn = base.with_overrides(**{"controller.period": period})
+        model = build(scn)
+        modes = sampled_modes(model, statics.equilibrium(model),
+                              GainSchedule.from_scenario(scn.controller))
+        top = modes[0]
+        if grows:
+            assert top.growth_rate > 1.0 and 9.0 < top.frequency < 15.0
+        else:
+            assert top.growth_rate < 0.0
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("case", [1, 2, 3])
+def test_control_turns_the_platform_nearer_in_cases_2_and_3_but_not_in_case_1(case):
+    """Section 4.3.3 without turbulence, Eq. 4.17 (k_d 4 s, k_p 5, k_i 0, 20 s delay, 100 s ramp),
+    130 s: in case 1 the beta error stays within 1 deg of the uncontrolled one (the thesis: 12 deg
+    "nearly unchanged"); in case 2 it shrinks by 1.5-6 deg (the thesis: about 3), alpha and gamma
+    staying zero; in case 3 every angle's error shrinks; the CP stays within 0.2 m after the ramp
+    and every winch tension at or above 1000 N once the controllers act."""
+    from lar_sim.tools.report import summarize_memory_run
+
+    za, az = CASES[case]
+    scn = scenario_mod.load("six_determinate").with_overrides(**{"pointing.zenith_deg": za,
+                                                                 "pointing.azimuth_deg": az})
+    _, open_ = summarize_memory_run(scn, 130.0, False, 1)
+    res, ctrl = summarize_memory_run(scn, 130.0, True, 1)
+    change = {a: abs(open_[f"payload_{a}_error_final"]) - abs(ctrl[f"payload_{a}_error_final"])
+              for a in ("alpha", "beta", "gamma")}
+    if case == 1:
+        assert abs(change["beta"]) <= 1.0
+    elif case == 2:
+        assert 1.5 <= change["beta"] <= 6.0
+        assert abs(ctrl["payload_alpha_error_final"]) <= 0.1 and abs(ctrl["payload_gamma_error_final"]) <= 0.1
+    else:
+        assert min(change.values()) > 0.0
+    assert max(ctrl["max_error_in_focal_plane_after_ramp"],
+               ctrl["max_error_out_of_focal_plane_after_ramp"]) <= 0.2
+    assert ctrl["tension_min_after_start_delay"] >= 1000.0

@@ -152,6 +152,7 @@ class TetherControl:
                                    scn.controller.period, first.path.end, (w.min_length, w.max_length))
         self.answered = -math.inf  # time of the newest measurement answered
         self.body_point = controlled_point(scn, index)
+        self._target = None  # (setpoint, the law's target there), the newest computed
 
     def follow(self, rep: Repointing) -> str | None:
         """Take an announcement; a warning when it starts before a measurement already answered
@@ -174,7 +175,9 @@ class TetherControl:
             self._feed = (rep, rep.feed_forward(self.winch, self.index))
         self.pid.initial_length = self._feed[1].base_length(sp)
         self.answered = max(self.answered, t)
-        return self.pid.update(t, top, control_target(sp, self.body_point), velocity)
+        if self._target is None or not np.array_equal(self._target[0], sp):
+            self._target = (sp, control_target(sp, self.body_point))
+        return self.pid.update(t, top, self._target[1], velocity)
 
 
 def aim(sim, cp) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 
 from lar_sim.errors import ScenarioError, SimulationError
 from lar_sim.physics import dynamics
-from lar_sim.physics.rotations import matrix_from_quat
+from lar_sim.physics.rotations import cross, matrix_from_quat
 from lar_sim.physics.environment import WindField
 from lar_sim.physics.geometry import cp_error, focal_plane_basis, pointing_of
 from lar_sim.physics.model import SystemModel
@@ -289,7 +289,7 @@ class Simulation:
             if rn.node == m.payload:
                 R, b = matrix_from_quat(q), rn.body.attachments[:m.n_tethers]
                 tops += b @ R.T
-                top_v += np.cross(turning[m.payload][1], b) @ R.T
+                top_v += cross(turning[m.payload][1][None, :], b) @ R.T
         w = d.winch
         return Measurement(
             t=d.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),

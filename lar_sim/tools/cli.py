@@ -192,6 +192,13 @@ def cmd_warm(args) -> int:
 def cmd_validate(args) -> int:
     from lar_sim.tools.validate import main_compare, main_validate
 
+    if args.determinate:
+        from lar_sim.tools.validate_determinate import main_determinate
+
+        return main_determinate(1 if args.seeds is None else args.seeds,
+                                160.0 if args.duration is None else args.duration, args.out)
+    args.seeds = 10 if args.seeds is None else args.seeds
+    args.duration = 300.0 if args.duration is None else args.duration
     if args.six:
         return main_compare(args.seeds, args.duration, args.out)
     if args.tcom:
@@ -200,6 +207,12 @@ def cmd_validate(args) -> int:
         return main_tcom(args.seeds, args.duration, args.out)
     return main_validate(args.quick, args.seeds, args.duration, args.out, args.intensity_scale,
                          args.exceedance_probability, args.zenith)
+
+
+def cmd_workspace(args) -> int:
+    from lar_sim.tools.workspace_map import main_workspace
+
+    return main_workspace(args)
 
 
 def cmd_sweep(args) -> int:
@@ -315,8 +328,10 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("validate", help="the thesis reproductions, thesis vs ours")
     s.add_argument("--quick", action="store_true", help="a short subset (what the tests run)")
-    s.add_argument("--seeds", type=int, default=10)
-    s.add_argument("--duration", type=float, default=300.0)
+    s.add_argument("--seeds", type=int, default=None, help="turbulence seeds per case (default "
+                   "10; --determinate: 1)")
+    s.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated seconds per run (default 300; --determinate: 160)")
     s.add_argument("--intensity-scale", type=float, default=1.0, metavar="X",
                    help="multiply the turbulence intensities (a sensitivity run)")
     s.add_argument("--zenith", type=float, action="append", metavar="DEG",
@@ -331,7 +346,26 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--tcom", action="store_true", help="instead: Chapter 5, the TCOM 71M "
                    "(Fig. 5.8, Tables 5.6 and 5.7) beside the sphere on the same seeds (--seeds, "
                    "--duration, --out)")
+    s.add_argument("--determinate", action="store_true", help="instead: Section 4.3.3, the "
+                   "determinate six-tether disk under Table 4.5's four conditions, Figs. 4.15-4.17 "
+                   "(--seeds: turbulent seeds, default 1 as the thesis shows; --duration, default "
+                   "160 s; --out)")
     s.set_defaults(func=cmd_validate)
+
+    s = sub.add_parser("workspace", help="the determinate platform's orientation workspace: the "
+                       "structure matrix and the tensions that would hold the desired orientation, "
+                       "over zenith and azimuth")
+    s.add_argument("scenario", nargs="?", default="six_determinate",
+                   help="a scenario with a rigid payload platform (default six_determinate)")
+    s.add_argument("--zenith-step", type=float, default=15.0, metavar="DEG")
+    s.add_argument("--azimuth-step", type=float, default=30.0, metavar="DEG")
+    s.add_argument("--max-zenith", type=float, default=60.0, metavar="DEG")
+    s.add_argument("--pair", type=float, default=0.0, metavar="DEG",
+                   help="turn the rim attachments alternately by -DEG and +DEG about the disk's "
+                   "axis (a semi-regular hexagon, which is not architecturally singular)")
+    s.add_argument("--out", metavar="DIR", help="write workspace.csv and workspace.png here")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.set_defaults(func=cmd_workspace)
 
     s = sub.add_parser("sweep", help="every combination of a spec's scenarios, pointings, gains, "
                        "turbulence and seeds on Dask: a table and plots, resumable (docs/sweep.md)")

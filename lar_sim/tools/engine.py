@@ -65,7 +65,8 @@ def run_one(run: Run, log: str | None = None) -> dict:
                        progress=False)
         s = summarize_run(load_run(log))
     res.update({k: v for k, v in s.items()
-                if k.startswith(("max_error", "response_per", "winch_power", "tension_", "aerostat_"))})
+                if k.startswith(("max_error", "response_per", "winch_power", "tension_", "aerostat_",
+                                  "payload_"))})
     res["wall_seconds"] = time.perf_counter() - t0
     return res
 

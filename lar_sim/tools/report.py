@@ -245,9 +245,40 @@ def summarize_run(run: dict) -> dict:
         if lo.any() and hi.any():
             res["response_per_gust_low"] = float(np.nanmean(H[lo]))  # m per m/s
             res["response_per_gust_high"] = float(np.nanmean(H[hi]))
+    res.update(platform_summary(run))
     for i, t_fail in sorted(run.get("failures", {}).items()):
         res[f"tether_{i + 1}_failed_at"] = float(t_fail)
     return res
+
+
+def platform_summary(run: dict, final_window: float = 5.0) -> dict:
+    """A 6-DOF payload platform's orientation errors (Section 4.3.3: the desired Z-Y-Z set minus
+    the platform's, Figs. 4.15): their mean over the last ``final_window`` seconds (the thesis'
+    "at the end of the simulation") and their largest magnitude from the controller's start
+    delay on; the smallest winch tension from then on (Section 4.3.3: at least 1000 N). Empty
+    for a point payload."""
+    try:
+        scn = json.loads(run["meta"]["scenario"])
+        rigid = scn["payload"]["body"] == "rigid"
+        delay = float(scn["controller"]["start_delay"])
+    except (KeyError, ValueError, TypeError):
+        return {}
+    if not rigid or "payload_pose" not in run["data"]:
+        return {}
+    e = payload_attitude_errors(run)
+    t = e[:, 0]
+    end, late = t >= t[-1] - final_window, t >= delay
+    out = {}
+    for k, name in enumerate(("alpha", "beta", "gamma"), start=1):
+        out[f"payload_{name}_error_final"] = float(np.nanmean(e[end, k]))
+        out[f"payload_{name}_error_max_after_delay"] = (float(np.nanmax(np.abs(e[late, k])))
+                                                         if late.any() else math.nan)
+    ws = run["data"]["winches_state"]
+    n = (ws.shape[1] - 1) // 3
+    after = ws[:, 0] >= delay
+    out["tension_min_after_start_delay"] = (float(ws[after, 1 + 2 * n:].min()) if after.any()
+                                            else math.nan)
+    return out
 
 
 def _series_figure(plt, path, t, columns, labels, ylabel, failures=None):

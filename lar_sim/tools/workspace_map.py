@@ -21,6 +21,17 @@ def grid(step: float, stop: float, start: float = 0.0) -> list[float]:
     return [start + k * step for k in range(n + 1)]
 
 
+def paired(scn, degrees: float) -> list[float]:
+    """The scenario's attachments turned about the body z axis by -degrees (tethers 1, 3, 5)
+    and +degrees (2, 4, 6): pairs that meet between winches, a semi-regular hexagon."""
+    from lar_sim.physics.geometry import rotation_zyz
+
+    tops = np.asarray(scn.attachment_points()[0], float)
+    out = [rotation_zyz(math.radians(degrees if i % 2 else -degrees), 0.0, 0.0) @ p
+           for i, p in enumerate(tops)]
+    return [float(x) for p in out for x in p]
+
+
 def main_workspace(args) -> int:
     from lar_sim import scenario as scenario_mod
     from lar_sim.physics.model import build
@@ -32,6 +43,10 @@ def main_workspace(args) -> int:
         if not (math.isfinite(v) and v > 0):
             raise UsageError(f"--{name.replace('_', '-')} must be a positive angle, got {v}")
     scn = scenario_mod.load(args.scenario)
+    if not (math.isfinite(args.pair) and abs(args.pair) < 30.0):
+        raise UsageError(f"--pair must be an angle in (-30, 30) deg, got {args.pair}")
+    if args.pair:
+        scn = scn.with_overrides(**{"tethers.attachment": paired(scn, args.pair)})
     if not (0 <= args.max_zenith <= scn.pointing.max_zenith_deg):
         raise UsageError(f"--max-zenith must be in [0, {scn.pointing.max_zenith_deg:g}] deg "
                          f"(pointing.max_zenith_deg), got {args.max_zenith}")
