@@ -150,7 +150,7 @@ class Measurement:
     payload_velocity: np.ndarray
     aerostat_position: np.ndarray
     aerostat_velocity: np.ndarray
-    top_positions: np.ndarray  # (n_t, 3) each tether's top: the CP, or its platform attachment
+    top_positions: np.ndarray  # (n_t, 3) each law's point: the CP, or its platform attachment
     top_velocities: np.ndarray  # (n_t, 3) their velocities
     lengths: np.ndarray  # (n_t,) total unstretched length of each tether
     reel_rates: np.ndarray  # (n_t,)
@@ -281,11 +281,12 @@ class Simulation:
         unrotated = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
         q, _ = turning.get(m.payload, unrotated)
         qa, wa = turning.get(m.aerostat, unrotated)
-        # Each tether's top: the payload centre, or on a rigid platform its attachment point
+        # The point each tether's law regulates: the payload centre (Eq. 4.5), or, with
+        # controller.target attachments on a rigid platform, the tether's attachment point
         # p + R r_i moving at v + R (omega x r_i) (Eq. 4.16's p^i)
         tops = np.repeat(X[m.payload][None, :], m.n_tethers, axis=0)
         top_v = np.repeat(V[m.payload][None, :], m.n_tethers, axis=0)
-        for rn in m.rigid:
+        for rn in m.rigid if m.scenario.controller.target == "attachments" else ():
             if rn.node == m.payload:
                 R, b = matrix_from_quat(q), rn.body.attachments[:m.n_tethers]
                 tops += b @ R.T
