@@ -27,10 +27,10 @@ from lar_control import GainSchedule, make_controller
 from lar_sim.physics import dynamics
 from lar_sim.physics.environment import WindField
 from lar_sim.physics.model import SystemModel
-from lar_sim.physics.rotations import matrix_from_quat, rotated
+from lar_sim.physics.rotations import rotated
 from lar_sim.simulation.integrators import jacobian
 from lar_sim.simulation.repointing import control_target, controlled_point
-from lar_sim.simulation.stepping import Simulation, WinchState
+from lar_sim.simulation.stepping import Simulation, WinchState, law_points
 
 
 @dataclass(frozen=True)
@@ -62,23 +62,6 @@ def _without(lam: np.ndarray, value: complex, count: int) -> np.ndarray:
     return lam[keep]
 
 
-def _tops(model: SystemModel, X, V, att, body_points):
-    """Each tether's controlled point and its velocity: the CP, or (a rigid platform, Eq. 4.16)
-    its attachment p + R r_i moving at v + R (omega x r_i)."""
-    p, v = X[model.payload], V[model.payload]
-    tops = np.tile(p, (model.n_tethers, 1))
-    vel = np.tile(v, (model.n_tethers, 1))
-    for j, rn in enumerate(model.rigid):
-        if rn.node != model.payload:
-            continue
-        R, w = matrix_from_quat(att[j][0]), att[j][1]
-        for i, b in enumerate(body_points):
-            if b is not None:
-                tops[i] += R @ b
-                vel[i] += R @ np.cross(w, b)
-    return tops, vel
-
-
 def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool = True) -> list[Mode]:
     """Eigenvalues of the continuous Eq. 4.6 loop (or the open loop) about ``eq``; drops the
     three zero eigenvalues of the open loop's integrator states. The state is the right-hand
@@ -105,7 +88,7 @@ def continuous_modes(model: SystemModel, eq, gains: GainSchedule, control: bool 
                for j in range(nr)]
         wake = s[o + 6 * nr:o + 6 * nr + n_wake] if n_wake else None
         z = s[o + 6 * nr + n_wake:]
-        tops, vel = _tops(model, X, V, att, points)
+        tops, vel = law_points(model, X, V, att)
         d = tops - W
         L = np.linalg.norm(d, axis=1)
         e = Ld - L

@@ -141,6 +141,23 @@ class SimData:
         self.basis = focal_plane_basis(za, az)
 
 
+def law_points(model: SystemModel, X, V, attitudes) -> tuple[np.ndarray, np.ndarray]:
+    """The point each tether's law regulates and its velocity, (n_t, 3) each: the payload
+    centre (Eq. 4.5), or, with controller.target attachments on a rigid platform, the tether's
+    attachment point p + R r_i moving at v + R (omega x r_i) (Eq. 4.16's p^i). ``attitudes``:
+    (q, omega_body) of each rigid body, as ``dynamics.attitudes`` gives them."""
+    m = model
+    tops = np.repeat(X[m.payload][None, :], m.n_tethers, axis=0)
+    vel = np.repeat(V[m.payload][None, :], m.n_tethers, axis=0)
+    if m.scenario.controller.target == "attachments":
+        for rn, (q, w) in zip(m.rigid, attitudes):
+            if rn.node == m.payload:
+                R, b = matrix_from_quat(q), rn.body.attachments[:m.n_tethers]
+                tops += b @ R.T
+                vel += cross(np.asarray(w)[None, :], b) @ R.T
+    return tops, vel
+
+
 @dataclass
 class Measurement:
     """What the simulator reports at the start of a control period."""
@@ -281,16 +298,7 @@ class Simulation:
         unrotated = (np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
         q, _ = turning.get(m.payload, unrotated)
         qa, wa = turning.get(m.aerostat, unrotated)
-        # The point each tether's law regulates: the payload centre (Eq. 4.5), or, with
-        # controller.target attachments on a rigid platform, the tether's attachment point
-        # p + R r_i moving at v + R (omega x r_i) (Eq. 4.16's p^i)
-        tops = np.repeat(X[m.payload][None, :], m.n_tethers, axis=0)
-        top_v = np.repeat(V[m.payload][None, :], m.n_tethers, axis=0)
-        for rn in m.rigid if m.scenario.controller.target == "attachments" else ():
-            if rn.node == m.payload:
-                R, b = matrix_from_quat(q), rn.body.attachments[:m.n_tethers]
-                tops += b @ R.T
-                top_v += cross(turning[m.payload][1][None, :], b) @ R.T
+        tops, top_v = law_points(m, X, V, att)
         w = d.winch
         return Measurement(
             t=d.t, payload_position=X[m.payload].copy(), payload_velocity=V[m.payload].copy(),
