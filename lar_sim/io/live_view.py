@@ -45,14 +45,25 @@ def check_port(port, host: str = DEFAULT_HOST) -> int:
 
 
 class LiveView:
-    """The server and one channel per topic; ``add_topic`` then ``forward`` per message."""
+    """The server and one channel per topic; ``add_topic`` then ``forward`` per message.
 
-    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, name: str = "lar_sim"):
+    ``topics`` ((name, type) pairs) are made channels before the server starts, so a client
+    gets them in the advertisement it receives on connecting. A channel added while a client is
+    connected is advertised to it at once, and foxglove-sdk 0.30.3 may then answer that
+    client's immediate subscription with "Unknown channel ID" and send it nothing on that
+    channel (seen here on 2 of 21 channels of a graph's start). Channels that exist before the
+    client connects have never shown this."""
+
+    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, name: str = "lar_sim",
+                 topics=()):
         check_available()
         import foxglove
 
         self._fx = foxglove
         self.context = foxglove.Context()
+        self.channels: dict = {}
+        for topic, type_name in topics:
+            self.add_topic(topic, type_name)
         try:
             self.server = foxglove.start_server(name=name, host=host, port=port,
                                                 context=self.context,
@@ -60,7 +71,6 @@ class LiveView:
         except Exception as exc:  # the SDK raises its own error type for a taken port
             raise UsageError(f"cannot serve the live view on {host}:{port}: {exc}") from None
         self.host = host
-        self.channels: dict = {}
         self.count = 0
 
     @property
@@ -72,6 +82,9 @@ class LiveView:
         return f"ws://{self.host}:{self.port}"
 
     def add_topic(self, topic: str, type_name: str) -> None:
+        """A channel for ``topic`` (nothing when it has one)."""
+        if topic in self.channels:
+            return
         schema = self._fx.Schema(name=type_name, encoding="ros2msg",
                                  data=rosmsg.schema_text(type_name).encode())
         self.channels[topic] = self._fx.Channel(topic, schema=schema, message_encoding="cdr",

@@ -7,7 +7,8 @@ Subscribes raw to every topic as it appears (as the recorder does) and forwards 
 a channel with the topic's ``ros2msg`` schema (:class:`lar_sim.io.live_view.LiveView`), stamped
 with the graph's /clock, so the live view and a recorded log of the same run look alike.
 Parameters: ``port`` (0: any free one), ``host`` (127.0.0.1: this machine only; 0.0.0.0 to
-serve the network), ``prefixes``.
+serve the network), ``prefixes``, and optionally the scenario (``--params-file``, as bring-up
+gives it), whose topics are then served from the start.
 """
 
 from __future__ import annotations
@@ -17,13 +18,14 @@ import sys
 from rclpy.node import Node
 
 from lar_sim.errors import UsageError
+from lar_sim.io import messages as msgs
 from lar_sim.io.live_view import DEFAULT_HOST, DEFAULT_PORT, LiveView, check_port
 from lar_sim.nodes.common import (
     RawTopics,
     check_parameter,
     check_prefixes,
     clock_ns,
-    node_parameters,
+    scenario_from_node,
     spin_main,
     steady_clock,
 )
@@ -35,13 +37,17 @@ OWN = {"port": DEFAULT_PORT, "host": DEFAULT_HOST,
 class FoxgloveViewNode(Node):
     def __init__(self):
         super().__init__("foxglove_view", automatically_declare_parameters_from_overrides=True)
-        _, own = node_parameters(self, OWN)
+        scn, own = scenario_from_node(self, OWN, required=False)
         port = int(check_parameter("port", own["port"], integer=True, low=0, high=65535))
         if not isinstance(own["host"], str) or not own["host"]:
             raise UsageError(f"parameter 'host' must be an address such as 127.0.0.1, got "
                              f"{own['host']!r}")
         prefixes = check_prefixes(own["prefixes"])
-        self.view = LiveView(check_port(port, own["host"]), own["host"])
+        known = []  # the scenario's topics: channels before any client connects (LiveView)
+        if scn is not None:
+            known = [(t.name, t.type) for t in msgs.state_topics(scn.n_tethers)
+                     + msgs.control_topics(scn.n_tethers) if t.name.startswith(prefixes)]
+        self.view = LiveView(check_port(port, own["host"]), own["host"], topics=known)
         self.clock_ns = 0  # before the first /clock: the start of the run
         self.topics = RawTopics(self, prefixes,
                                 lambda topic, type_name, latched: self.view.add_topic(
