@@ -17,6 +17,7 @@ pytest.importorskip("rclpy")
 
 from lar_sim.io import mcap_log  # noqa: E402
 from lar_sim.io.messages import FAILED_SUFFIX  # noqa: E402
+from lar_sim.tools.report import message_time  # noqa: E402
 
 
 def cut_scenario(tmp_path, t_cut: float):
@@ -44,7 +45,7 @@ def check_cut_log(log, tmp_path, t_cut: float, period: float):
     first_failed, diag_error, states_after = None, None, 0
     for topic, _, t_ns, m in mcap_log.read_messages(log, topics=["/lar/winches/state",
                                                                   "/diagnostics"]):
-        t = t_ns * 1e-9
+        t = message_time(m, t_ns)  # the simulator's stamp: the recorder's clock may lag it
         if topic == "/lar/winches/state":
             failed = [n.endswith(FAILED_SUFFIX) for n in m.name]
             assert failed[0] is False and failed[2] is False
@@ -60,9 +61,8 @@ def check_cut_log(log, tmp_path, t_cut: float, period: float):
                     diag_error = t
                     assert "tether cut" in s.message
     # the cut applies to the period starting at t_cut (after its sample); the first state
-    # recorded after it is at most two recording intervals (50 Hz) and a period later, the log
-    # time being the recorder's clock at receipt
-    assert first_failed is not None and t_cut < first_failed <= t_cut + 2 * 0.02 + period + 1e-9
+    # published after it is stamped at most a recording interval (50 Hz) and a period later
+    assert first_failed is not None and t_cut < first_failed <= t_cut + 0.02 + period + 1e-9
     assert diag_error is not None and t_cut <= diag_error <= t_cut + 1.0 + period
     assert states_after > 10
     out = tmp_path / "report"

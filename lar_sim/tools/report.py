@@ -48,9 +48,23 @@ def _table(path, topic: str, rows: list) -> np.ndarray:
     return a
 
 
+def message_time(m, log_ns: int) -> float:
+    """The time a message describes [s]: its header stamp when it has one, else its log time.
+
+    A headless run logs each message at its stamp. A graph's recorder logs it at its /clock on
+    receipt (as rosbag2 does), which falls behind the simulator's time when the recorder has a
+    backlog (a loaded machine in real time), so the stamp is the run's time."""
+    try:
+        st = m.header.stamp
+    except (AttributeError, KeyError):  # a decoded message, a logged dict (MemoryLog)
+        return log_ns * 1e-9
+    return (st.sec * 1_000_000_000 + st.nanosec) * 1e-9
+
+
 class RunSeries:
     """The time series of a run, built from its log's messages one at a time (``add``, what
-    ``read_messages`` yields), then ``finish``: numpy arrays keyed by name, checked."""
+    ``read_messages`` yields), then ``finish``: numpy arrays keyed by name, checked. Times are
+    the messages' stamps (:func:`message_time`)."""
 
     def __init__(self, path):
         self.path = path
@@ -62,7 +76,7 @@ class RunSeries:
         if type_name != TYPES[topic]:
             raise LogError(f"'{path}': {topic} has type {type_name}, not {TYPES[topic]}: "
                            "not a lar_sim run")
-        t = t_ns * 1e-9
+        t = message_time(m, t_ns)
         if topic == "/lar/cp_error":
             rows[topic].append((t, m.vector.x, m.vector.y, m.vector.z))
         elif topic == "/lar/winches/state":
