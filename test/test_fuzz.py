@@ -121,10 +121,7 @@ def mutated_scenario(draw):
     return f"{kind} {'.'.join(path)}", text
 
 
-@settings(max_examples=300, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(case=mutated_scenario())
-def test_mutated_scenarios_are_run_or_refused(case):
+def mutated_run_or_refused(case):
     """statics and a short simulate on a mutated scenario: a sound result or a named refusal."""
     what, text = case
     TRIED["scenario"] += 1
@@ -137,6 +134,18 @@ def test_mutated_scenarios_are_run_or_refused(case):
         assert_sound(rc, o, e, what)
         if rc == 2:
             assert not out.exists(), f"{what}: refused but left {out}"
+
+
+# 100 mutated scenarios in the suite (each a statics solve and a simulate: about a second),
+# 300 in make test-long; derandomised, so each run tries the same cases
+test_mutated_scenarios_are_run_or_refused = settings(
+    max_examples=100, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow])(given(case=mutated_scenario())(
+        mutated_run_or_refused))
+test_300_mutated_scenarios_are_run_or_refused = pytest.mark.long(settings(
+    max_examples=300, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow])(given(case=mutated_scenario())(
+        mutated_run_or_refused)))
 
 
 TOKENS = ["--zenith", "--azimuth", "--wind-speed", "--wind-direction", "--duration", "--seed",

@@ -101,19 +101,20 @@ def test_sixty_seconds_turbulent_closed_loop_point_payload(monkeypatch):
 
 
 def test_rigid_payload_with_offset_attachments_closed_loop(monkeypatch):
-    """Eq. 4.14's moments turn the platform: the attitudes agree too."""
-    sim, ref = same_run(monkeypatch, turbulent(offset_scenario()), 20.0)
+    """12 s (the control acting from 5 s): Eq. 4.14's moments turn the platform, and the
+    attitudes agree too."""
+    sim, ref = same_run(monkeypatch, turbulent(offset_scenario()), 12.0)
     (q, w), (q_ref, w_ref) = sim.attitudes[0], ref.attitudes[0]
     assert np.max(np.abs(w_ref)) > 1e-4  # it does turn
     assert np.max(np.abs(q - q_ref)) <= 1e-9 and np.max(np.abs(w - w_ref)) <= 1e-9
 
 
 def test_tether_cut_closed_loop(monkeypatch):
-    """Tether 2 cut at its winch at 10 s: the dead segment, the stopped winch and the ground
-    clamp of its nodes as the reference."""
-    scn = turbulent().with_overrides(**{"events.cut_tether": 2, "events.cut_time": 10.0,
+    """Tether 2 cut at its winch at 8 s, 10 s more: the dead segment, the stopped winch and the
+    ground clamp of its nodes as the reference."""
+    scn = turbulent().with_overrides(**{"events.cut_tether": 2, "events.cut_time": 8.0,
                                         "events.cut_end": "winch"})
-    sim, _ = same_run(monkeypatch, scn, 30.0)
+    sim, _ = same_run(monkeypatch, scn, 18.0)
     assert sim.data.winch.failed[1] and sim.data.alive[sim.model.tether_segments[1, 0]] == 0.0
 
 

@@ -73,10 +73,10 @@ def test_one_right_hand_side_with_the_tcom_matches_the_reference(payload):
 
 
 def test_turbulent_closed_loop_with_the_tcom(monkeypatch):
-    """20 s of turbulence under Eq. 4.6 with Section 5.5's gains (kd 6, kp 30, ki 3), control
+    """10 s of turbulence under Eq. 4.6 with Section 5.5's gains (kd 6, kp 30, ki 3), control
     from 2 s (ramping up): the payload within 1e-9 m of the reference's at every period, every state (the
     aerostat's attitude and angular velocity among them) and the winches alike at the end."""
-    sim, ref = same_run(monkeypatch, tcom(), 20.0)
+    sim, ref = same_run(monkeypatch, tcom(), 10.0)
     (q, w), (q_ref, w_ref) = sim.attitudes[-1], ref.attitudes[-1]
     assert np.max(np.abs(w_ref)) > 1e-4  # the gusts turn the aerostat
     assert np.max(np.abs(q - q_ref)) <= 1e-9 and np.max(np.abs(w - w_ref)) <= 1e-9

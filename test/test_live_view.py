@@ -141,8 +141,8 @@ def test_the_view_forwards_the_bytes_as_published():
 
 
 def test_bringup_view_serves_the_running_graph(procs, tmp_path):
-    """60 s of triple_sphere_gusts (zenith 60, turbulence, closed loop, lockstep; long enough
-    that the graph still runs while the client collects, with the compiled kernel) with --view:
+    """30 s of triple_sphere_gusts (zenith 60, turbulence, closed loop, lockstep; the server is up
+    before the simulator starts, so the client collects while the graph runs) with --view:
     the client sees every series the layout docs/foxglove_layout.json plots (a finite number),
     the tether tensions (tether_1..3, taut: 1 kN .. 1 MN, finite), the tether
     lengths inside the winch range, the CP error (finite, within 5 m), the MarkerArray in frame
@@ -152,14 +152,14 @@ def test_bringup_view_serves_the_running_graph(procs, tmp_path):
     port = free_port()
     log = tmp_path / "bringup.log"
     p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup", "triple_sphere_gusts",
-                     "--duration", "60", "--view", "--view-port", str(port)], log)
+                     "--duration", "30", "--view", "--view-port", str(port)], log)
     try:
         info, got, times = collect(port, {"/lar/winches/state": 5, "/lar/cp_error": 5,
                                           "/lar/markers": 2, "/lar/winches/power": 2})
     except (asyncio.TimeoutError, TimeoutError):
         pytest.fail(f"no live data within {GUARD} s: {log.read_text()[-3000:]}")
     finally:
-        rc = p.wait(120)
+        rc = p.wait(600)  # a hang guard: 30 s in lockstep take minutes on a loaded machine
     assert rc == 0, log.read_text()[-3000:]
     assert "time" in info["capabilities"]
     assert times and all(b >= a for a, b in zip(times, times[1:]))
