@@ -89,13 +89,20 @@ def test_statics_service_and_pointing_request(procs, probe, tmp_path):
     from nav_msgs.srv import GetPlan
     from sensor_msgs.msg import JointState
 
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
     from lar_sim.nodes.common import LATCHED_QOS
     from lar_sim.physics.geometry import desired_cp
     cfg = scenario_file(tmp_path)
     procs.node("lar_sim.nodes.statics_server", cfg, log=tmp_path / "ss.log")
     eqs, sps = [], []
     s1 = probe.create_subscription(JointState, "/lar/statics/equilibrium", eqs.append, LATCHED_QOS)
-    s2 = probe.create_subscription(PoseStamped, "/lar/cp_setpoint", sps.append, LATCHED_QOS)
+    # every setpoint sample, in order: with LATCHED_QOS's depth 1 a loaded machine dropped the
+    # path's first sample (the probe spins late) and the test read the second, 1.7e-6 m along
+    every = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    s2 = probe.create_subscription(PoseStamped, "/lar/cp_setpoint", sps.append, every)
     target = desired_cp(500.0, 30.0, 0.0)
     cli = probe.create_client(GetPlan, "/lar/statics/compute")
     assert cli.wait_for_service(timeout_sec=60)
