@@ -136,16 +136,17 @@ def mutated_run_or_refused(case):
             assert not out.exists(), f"{what}: refused but left {out}"
 
 
+def _mutation_test(examples: int):
+    """The mutated-scenario check over ``examples`` derandomised cases (each run, the same)."""
+    return settings(max_examples=examples, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow])(
+        given(case=mutated_scenario())(mutated_run_or_refused))
+
+
 # 100 mutated scenarios in the suite (each a statics solve and a simulate: about a second),
-# 300 in make test-long; derandomised, so each run tries the same cases
-test_mutated_scenarios_are_run_or_refused = settings(
-    max_examples=100, deadline=None, derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow])(given(case=mutated_scenario())(
-        mutated_run_or_refused))
-test_300_mutated_scenarios_are_run_or_refused = pytest.mark.long(settings(
-    max_examples=300, deadline=None, derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow])(given(case=mutated_scenario())(
-        mutated_run_or_refused)))
+# 300 in make test-long
+test_mutated_scenarios_are_run_or_refused = _mutation_test(100)
+test_300_mutated_scenarios_are_run_or_refused = pytest.mark.long(_mutation_test(300))
 
 
 TOKENS = ["--zenith", "--azimuth", "--wind-speed", "--wind-direction", "--duration", "--seed",
