@@ -427,6 +427,34 @@ def _inv_masses(p, y, l0, w, out):
 
 
 @_jit(inline=True)
+def _segments(EA, cv, l0, alive, use_alive, G, Gv, length, tangent, f_int, tension):
+    """Every segment's length, unit tangent, and tension plus Eq. 4.3 damping (zero when slack
+    or cut: dynamics.segment_state, internal_force) as a scalar and a vector, from the segment
+    vectors and their rates that ``_gather`` left in G, Gv."""
+    for s in range(EA.size):
+        dx0 = G[s, 0]
+        dx1 = G[s, 1]
+        dx2 = G[s, 2]
+        L = math.sqrt(dx0 * dx0 + dx1 * dx1 + dx2 * dx2)
+        length[s] = L
+        t0 = dx0 / L
+        t1 = dx1 / L
+        t2 = dx2 / L
+        tangent[s, 0] = t0
+        tangent[s, 1] = t1
+        tangent[s, 2] = t2
+        rate = Gv[s, 0] * t0 + Gv[s, 1] * t1 + Gv[s, 2] * t2  # Eq. 4.3: rate of stretch
+        f = EA[s] * (L - l0[s]) / l0[s] + cv[s] * rate
+        f = max(f, 0.0) * (1.0 if L > l0[s] else 0.0)
+        if use_alive:
+            f = f * alive[s]
+        f_int[s] = f
+        tension[s, 0] = f * t0
+        tension[s, 1] = f * t1
+        tension[s, 2] = f * t2
+
+
+@_jit(inline=True)
 def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
     """dy/dt (dynamics.rhs): Section 4.1's node equations, then each rigid body's quaternion
     kinematics and Euler equation (Eq. 4.13) under the Eq. 4.14 moment. ``w`` is scratch."""
@@ -449,27 +477,7 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
     tangent, length, f_int, load, tension = w.tangent, w.length, w.f_int, w.load, w.tension
     F, F2, fa, fa2 = w.F, w.F2, w.f_att, w.f_att2
     _gather(p, y, True, w.P, w.U, G, Gv, R, r, rv)
-    for s in range(ns):
-        dx0 = G[s, 0]
-        dx1 = G[s, 1]
-        dx2 = G[s, 2]
-        L = math.sqrt(dx0 * dx0 + dx1 * dx1 + dx2 * dx2)
-        length[s] = L
-        t0 = dx0 / L
-        t1 = dx1 / L
-        t2 = dx2 / L
-        tangent[s, 0] = t0
-        tangent[s, 1] = t1
-        tangent[s, 2] = t2
-        rate = Gv[s, 0] * t0 + Gv[s, 1] * t1 + Gv[s, 2] * t2  # Eq. 4.3: rate of stretch
-        f = _EA[s] * (L - l0[s]) / l0[s] + _cv[s] * rate
-        f = max(f, 0.0) * (1.0 if L > l0[s] else 0.0)
-        if use_alive:
-            f = f * alive[s]
-        f_int[s] = f
-        tension[s, 0] = f * t0
-        tension[s, 1] = f * t1
-        tension[s, 2] = f * t2
+    _segments(_EA, _cv, l0, alive, use_alive, G, Gv, length, tangent, f_int, tension)
     # the wind at the stage time: gusts interpolated as GustField.at, the Eq. 3.17 mean at z
     gi = 0
     gw = 0.0
@@ -772,6 +780,157 @@ def _advance(pt, y0, l0_start, lower, total, target, rate, last_command_time, ho
     return y, l0, finite, target, holding, v
 
 
+# what _closed_loop stopped for (besides reaching n periods)
+LOOP_DONE, LOOP_REMESH, LOOP_REFUSED, LOOP_DIVERGED = 0, 1, 2, 3
+
+
+@_jit
+def _closed_loop(pt, y0, l0_start, lower, top_segs, total, target, rate, last_command_time,
+                 holding, failed, k0, n, period, t_ctrl, timeout, max_acceleration, max_rate, h,
+                 steps, alive, tether_nodes, ground, tether_segments, remesh_lo, remesh_hi,
+                 payload, body_offset, body_points, winch_pos, law_distance, base_length, gains,
+                 limits, reference_distance, integral, prev_distance, prev_t, cp_desired, basis,
+                 stats, tops_out, vels_out, cmds_out, control):
+    """Up to ``n`` control periods k0, k0 + 1, ... of the headless closed loop at a fixed
+    pointing (tools.run.simulate between its recorded periods), in one call: at each period's
+    start the measurement of the law's points and of the run's extremes (Simulation.measure,
+    RunStats), every tether's Eq. 4.6 command (lar_control.pid.WinchPID.update, or
+    ScheduledPID's gains when ``reference_distance`` > 0, with ``base_length`` as l_u10 and
+    ``law_distance`` as L_d), the winches taking the commands (Winches.command), then
+    ``_advance``'s plan and RK4 steps and ``Winches.finish_period``. Without ``control`` (the
+    open loop) no law runs and the winches expect no command.
+
+    The winch state, the PID memory (``integral``, ``prev_distance``, ``prev_t``) and ``stats``
+    ([max in-plane error, max out-of-plane error, least and greatest tension, peak power]) are
+    updated in place; each period's law points, their velocities and the commands go to the
+    ``*_out`` rows. ``payload``: the payload's node; ``body_offset``: its rigid body's attitude
+    in y when the laws regulate the platform's attachments ``body_points`` (Eq. 4.16), else -1.
+
+    Returns (y, l0, periods done, why it stopped): before a period that needs Python
+    (LOOP_REMESH: a re-mesh is due; LOOP_REFUSED: a winch would refuse a command; neither
+    period's state nor memory is touched), or after one whose state is not finite
+    (LOOP_DIVERGED)."""
+    p = _borrowed(Packed(*pt))
+    owner = _new_work(p)
+    w = _borrowed(owner)
+    nt = lower.size
+    nf = p.n_free
+    n3 = 3 * nf
+    use_alive = False
+    for s in range(alive.size):
+        if alive[s] != 1.0:
+            use_alive = True
+    kd0, kp0, ki0, start_delay, ramp_time = gains[0], gains[1], gains[2], gains[3], gains[4]
+    lo, hi = limits[0], limits[1]
+    y = y0.copy()
+    l0 = l0_start.copy()
+    cmd = np.empty(nt)
+    new_integral = np.empty(nt)
+    new_distance = np.empty(nt)
+    Rp = np.empty((3, 3))
+    done = 0
+    code = LOOP_DONE
+    for j in range(n):
+        t_sim = (k0 + j) * period
+        if _needs_remesh(l0, tether_segments, failed, remesh_lo, remesh_hi):
+            code = LOOP_REMESH
+            break
+        # the measurement: the law's points (stepping.law_points), the segment forces
+        _gather(p, y, True, w.P, w.U, w.G, w.Gv, w.R, w.r, w.rv)
+        _segments(p.EA, p.cv, l0, alive, use_alive, w.G, w.Gv, w.length, w.tangent, w.f_int,
+                  w.tension)
+        tops = tops_out[j]
+        vels = vels_out[j]
+        for i in range(nt):
+            for c in range(3):
+                tops[i, c] = y[3 * payload + c]
+                vels[i, c] = y[n3 + 3 * payload + c]
+        if body_offset >= 0:
+            o = body_offset
+            _quat_matrix(y, o, Rp)
+            wx, wy, wz = y[o + 4], y[o + 5], y[o + 6]
+            for i in range(nt):
+                b0, b1, b2 = body_points[i, 0], body_points[i, 1], body_points[i, 2]
+                c0 = wy * b2 - wz * b1  # omega x b, body frame
+                c1 = wz * b0 - wx * b2
+                c2 = wx * b1 - wy * b0
+                for c in range(3):
+                    tops[i, c] += b0 * Rp[c, 0] + b1 * Rp[c, 1] + b2 * Rp[c, 2]
+                    vels[i, c] += c0 * Rp[c, 0] + c1 * Rp[c, 1] + c2 * Rp[c, 2]
+        # Eq. 4.6 per tether, on the measurement's time as a node reads it
+        tc = t_ctrl[j]
+        f = 0.0
+        if tc >= start_delay:
+            f = 1.0 if ramp_time <= 0 else min(1.0, (tc - start_delay) / ramp_time)
+        refused = False
+        for i in range(nt if control else 0):
+            dt = tc - prev_t[i]
+            d0 = tops[i, 0] - winch_pos[i, 0]
+            d1 = tops[i, 1] - winch_pos[i, 1]
+            d2 = tops[i, 2] - winch_pos[i, 2]
+            L = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            e = law_distance[i] - L
+            de = -(d0 * vels[i, 0] + d1 * vels[i, 1] + d2 * vels[i, 2]) / L
+            new_distance[i] = L
+            kd, kp, ki = f * kd0, f * kp0, f * ki0
+            if reference_distance > 0:  # ScheduledPID: gains x L / L_ref
+                sc = L / reference_distance
+                kd, kp, ki = kd * sc, kp * sc, ki * sc
+            it = integral[i] + e * dt if tc >= start_delay else integral[i]
+            u = base_length[i] + kd * de + kp * e + ki * it
+            if lo <= u <= hi:
+                new_integral[i] = it
+            else:
+                new_integral[i] = integral[i]
+                u = min(max(u, lo), hi)
+            cmd[i] = u
+            if not failed[i] and not (math.isfinite(u) and u > 0 and lo <= u <= hi):
+                refused = True  # Winches.check would refuse it: Python takes this period
+        if refused:
+            code = LOOP_REFUSED
+            break
+        # RunStats.add over this measurement
+        e_zenith = e_azimuth = e_out = 0.0  # geometry.cp_error
+        for c in range(3):
+            dc = y[3 * payload + c] - cp_desired[c]
+            e_zenith += dc * basis[0, c]
+            e_azimuth += dc * basis[1, c]
+            e_out += dc * basis[2, c]
+        stats[0] = max(stats[0], math.hypot(e_zenith, e_azimuth))
+        stats[1] = max(stats[1], abs(e_out))
+        for i in range(nt):
+            fw = w.f_int[lower[i]]
+            ft = w.f_int[top_segs[i]]
+            stats[2] = min(stats[2], min(fw, ft))
+            stats[3] = max(stats[3], max(fw, ft))
+            stats[4] = max(stats[4], -fw * rate[i])
+        for i in range(nt if control else 0):
+            integral[i] = new_integral[i]
+            prev_distance[i] = new_distance[i]
+            prev_t[i] = tc
+            cmds_out[j, i] = cmd[i]
+            if not failed[i]:  # Winches.command
+                target[i] = cmd[i]
+                last_command_time[i] = t_sim
+                holding[i] = False
+        tg, hd, v = _plan(total, target, rate, last_command_time, holding, failed, t_sim,
+                          control, timeout, max_acceleration, period, max_rate)
+        y, l0_end, finite = _period(p, y, l0, lower, v, t_sim, h, steps, period, alive, failed,
+                                    tether_nodes, ground, w)
+        for i in range(nt):
+            target[i] = tg[i]
+            holding[i] = hd[i]
+            rate[i] = v[i]
+            total[i] = total[i] + rate[i] * period  # Winches.finish_period
+        l0 = l0_end
+        done = j + 1
+        if not finite:
+            code = LOOP_DIVERGED
+            break
+    owner.G[0, 0] = 0.0  # a use after the views': the scratch arrays live until here
+    return y, l0, done, code
+
+
 # -- packing a model ------------------------------------------------------------------------
 
 Packed = namedtuple("Packed", [
@@ -885,7 +1044,7 @@ def pack(model, wind) -> Packed:
         wind_speed=float(mean.speed), wind_zg=float(mean.gradient_height),
         wind_exp=float(mean.exponent), wind_dir=f(mean.direction),
         has_gusts=gusts is not None,
-        gusts=f(gusts.samples) if gusts is not None else np.zeros((2, ns + 2, 3)),
+        gusts=f(gusts.samples) if gusts is not None else _readonly(np.zeros((2, ns + 2, 3))),
         gust_dt=float(gusts.dt) if gusts is not None else 1.0,
         gust_period=float(gusts.period) if gusts is not None else 1.0,
         att_body=att_body, att_pts=f(att_pts), ag_ptr=ag[0], ag_idx=ag[1], ag_val=ag[2],
@@ -893,6 +1052,14 @@ def pack(model, wind) -> Packed:
         inertia=f(inertia), J_inv=f(J_inv), buoy_fixed=f(model.body_buoyancy_fixed),
         aero_body=aero[0] if aero else -1, aero_node=int(rigid[aero[0]].node) if aero else -1,
         **st)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    """``a`` made read-only: numba types a read-only array apart from a writable one, and a
+    turbulence series (GustField's samples) is read-only, so the placeholder of a run without
+    gusts is too (one compiled specialisation for both)."""
+    a.flags.writeable = False
+    return a
 
 
 def _streamlined_arrays(rn) -> dict:
@@ -947,18 +1114,22 @@ class PeriodKernel:
         """Plan the winches of ``d`` (a SimData; its WinchState updated as Winches.plan does)
         and integrate one period: (y, l0) at its end and whether y is finite. ``ground``: the
         height a cut tether's nodes are held at, one or one per tether."""
-        if ground is not self._ground_of:
-            self._ground_of = ground
-            self._ground = np.ascontiguousarray(
-                np.broadcast_to(np.asarray(ground, float), (self.model.n_tethers,)))
         s, cfg = d.winch, winches.cfg
         y, l0, finite, s.target, s.holding, s.rate = _advance(
             self.pt, np.ascontiguousarray(d.y, float), np.ascontiguousarray(d.l0, float),
             self.lower, s.total, s.target, s.rate, s.last_command_time, s.holding, s.failed,
             float(d.t), bool(expect_commands), float(cfg.command_timeout),
             float(cfg.max_acceleration), float(cfg.max_rate), float(winches.period), float(h),
-            int(steps), d.alive, self.tether_nodes, self._ground)
+            int(steps), d.alive, self.tether_nodes, self.ground_array(ground))
         return y, l0, finite
+
+    def ground_array(self, ground) -> np.ndarray:
+        """``ground`` (one height, or one per tether) as the kernel's per-tether array."""
+        if ground is not self._ground_of:
+            self._ground_of = ground
+            self._ground = np.ascontiguousarray(
+                np.broadcast_to(np.asarray(ground, float), (self.model.n_tethers,)))
+        return self._ground
 
     def compile(self, d, winches, h: float, ground) -> float:
         """Compile (or load from the cache) the kernels for these argument types, on copies of
@@ -1015,7 +1186,8 @@ def warm(scenario_name: str = "triple_sphere") -> dict:
     an installation does not spend its start compiling. The kernels' argument types do not
     depend on the scenario: one model with a rigid payload, turbulence and a cut tether covers
     every run (the streamlined aerostat's parameters are packed, empty, for a sphere too: the
-    TCOM's runs use the same specialisation). Returns the seconds taken and the cache
+    TCOM's runs use the same specialisation), the closed loop's of ``closed_loop`` included.
+    Returns the seconds taken and the cache
     directory."""
     if not AVAILABLE:
         raise RuntimeError(UNAVAILABLE_REASON)
@@ -1034,5 +1206,17 @@ def warm(scenario_name: str = "triple_sphere") -> dict:
     sim = Simulation(model, eq, wind=wind_for(model, eq.positions, 10.0, 0), kernel="numba")
     k = sim._kernel
     k.rhs(0.0, sim.y, sim.l0, k.inv_masses(sim.y, sim.l0))
-    sim.advance()
+    from types import SimpleNamespace
+
+    from lar_sim.simulation.closed_loop import CompiledLoop
+    from lar_sim.simulation.repointing import Repointing, TetherControl
+
+    hold = Repointing.hold(eq.desired_cp, eq.tether_lengths(model))
+    controllers = [TetherControl(scn, model.winches, i, hold) for i in range(model.n_tethers)]
+    for i, c in enumerate(controllers):  # the first period in Python, as simulate steps it
+        sim.command(i, c.command(0.0, sim.X[model.payload], sim.V[model.payload]))
+    sim.advance(expect_commands=True)
+    stats = SimpleNamespace(max_in_plane=0.0, max_out_of_plane=0.0, tension_min=math.inf,
+                            tension_max=0.0, power_max=0.0)
+    CompiledLoop(sim, controllers).run(1, 1, stats)
     return {"seconds": time.perf_counter() - t, "cache_dir": numba.config.CACHE_DIR}

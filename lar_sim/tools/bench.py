@@ -118,6 +118,38 @@ def _rtf(sim, duration: float) -> tuple[float, float]:
     return duration / wall, wall
 
 
+# the closed-loop pipelines timed side by side: (label, right-hand side, loop, logged)
+PIPELINES = (("numpy_python_logged", "numpy", "python", True),
+             ("kernel_python_logged", "numba", "python", True),
+             ("kernel_compiled_logged", "numba", "compiled", True),
+             ("kernel_compiled_memory", "numba", "compiled", False))
+
+
+def _closed_loop_rtfs(scn, duration: float, folder: str) -> dict:
+    """Real-time factor of one turbulent closed-loop ``simulate`` per pipeline: the numpy
+    reference stepped period by period in Python (the pipeline before issue 10), the kernel so
+    stepped, the kernel with the compiled closed loop (simulation.closed_loop), each writing its
+    MCAP log; and the compiled one with its log kept in memory (as sweeps run)."""
+    from lar_sim.io.mcap_log import MemoryLog
+    from lar_sim.tools.run import simulate
+
+    out = {}
+    saved = os.environ.get("LAR_SIM_KERNEL")
+    try:
+        for label, rhs, loop, logged in PIPELINES:
+            os.environ["LAR_SIM_KERNEL"] = rhs
+            log = os.path.join(folder, f"{label}.mcap") if logged else MemoryLog([], lambda *a: None)
+            t0 = time.perf_counter()
+            r = simulate(scn, duration, control=True, out=log, seed=1, progress=False, loop=loop)
+            out[label] = duration / (time.perf_counter() - t0 - r["statics_seconds"])
+    finally:
+        if saved is None:
+            os.environ.pop("LAR_SIM_KERNEL", None)
+        else:
+            os.environ["LAR_SIM_KERNEL"] = saved
+    return out
+
+
 _COMPILE = """
 import json, time
 t0 = time.perf_counter()
@@ -154,9 +186,10 @@ def jit_times(scenario_name: str = "triple_sphere") -> dict:
 
 
 def bench(scenario_name: str = "triple_sphere", duration: float = 20.0, moordyn: bool = True,
-          rounds: int = 3, jit: bool = True) -> dict:
+          rounds: int = 3, jit: bool = True, closed_loop: bool = True) -> dict:
     """Real-time factors of numpy, the compiled kernel and MoorDyn over ``rounds`` rounds (min,
-    median, per-round ratios), and the kernel's cold and warm JIT compile times."""
+    median, per-round ratios), the turbulent closed loop's pipelines beside them in each round
+    (``_closed_loop_rtfs``), and the kernel's cold and warm JIT compile times."""
     from lar_sim.simulation import kernel
 
     scn = scenario_mod.load(scenario_name)
@@ -164,6 +197,7 @@ def bench(scenario_name: str = "triple_sphere", duration: float = 20.0, moordyn:
     eq = statics.equilibrium(model)
     sim_np = Simulation(model, eq, kernel="numpy")
     sim_k = Simulation(model, eq, kernel="numba") if kernel.AVAILABLE else None
+    turbulent = scn.with_overrides(**{"wind.turbulence.enabled": True})
     rows = []
     for _ in range(max(1, rounds)):
         row = {"numpy": _rtf(sim_np, duration)[0]}
@@ -173,6 +207,9 @@ def bench(scenario_name: str = "triple_sphere", duration: float = 20.0, moordyn:
                                                                    "reason": "skipped"}
         if md["available"]:
             row["moordyn"] = md["real_time_factor"]
+        if closed_loop and sim_k is not None:
+            with tempfile.TemporaryDirectory() as folder:
+                row.update(_closed_loop_rtfs(turbulent, duration, folder))
         rows.append(row)
 
     def stats(values):
@@ -221,6 +258,26 @@ def bench(scenario_name: str = "triple_sphere", duration: float = 20.0, moordyn:
         if key in res:
             text.append(f"    {label:17s} {f(res[key])}   rounds "
                         + " ".join(f"{v:.2f}" for v in res[key]["rounds"]))
+    if PIPELINES[0][0] in rows[0]:
+        for label, *_ in PIPELINES:
+            res[label] = stats([r[label] for r in rows])
+        base = PIPELINES[0][0]
+        for label, *_ in PIPELINES[1:]:
+            res[f"{label}_over_{base}"] = stats([r[label] / r[base] for r in rows])
+        res["kernel_compiled_logged_over_kernel_python_logged"] = stats(
+            [r["kernel_compiled_logged"] / r["kernel_python_logged"] for r in rows])
+        text.append(f"turbulent closed loop of {scn.name}, {duration:g} s simulated, Eq. 4.6 per "
+                    "winch (real-time factor, statics excluded):")
+        for label, rhs, loop, logged in PIPELINES:
+            what = (f"{'numpy' if rhs == 'numpy' else 'kernel'} RHS, {loop} loop, "
+                    f"{'MCAP log' if logged else 'log in memory'}")
+            text.append(f"  {what:42s} {f(res[label])}")
+        text.append("  ratios within each round (worst round, median):")
+        for label, *_ in PIPELINES[1:]:
+            key = f"{label}_over_{base}"
+            text.append(f"    {label + ' / ' + base:50s} {f(res[key])}")
+        key = "kernel_compiled_logged_over_kernel_python_logged"
+        text.append(f"    {'kernel_compiled_logged / kernel_python_logged':50s} {f(res[key])}")
     if "jit" in res:
         j = res["jit"]
         text.append(f"  kernel JIT compile: cold {j['cold']['compile']:.2f} s (empty cache), warm "

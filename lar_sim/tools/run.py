@@ -11,17 +11,20 @@ import math
 import sys
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
 from lar_sim import statics
-from lar_sim.errors import ScenarioError
+from lar_sim.errors import ScenarioError, SimulationError
 from lar_sim.io import messages as msgs
 from lar_sim.io.driver import StateEmitter, status_list
 from lar_sim.io.mcap_log import LogWriter, MemoryLog, run_metadata
 from lar_sim.physics.geometry import check_pointing
 from lar_sim.physics.model import build
 from lar_sim.scenario import Scenario
+from lar_sim.simulation import kernel as kernel_mod
+from lar_sim.simulation.closed_loop import CompiledLoop
 from lar_sim.simulation.repointing import Repointing, Schedule, TetherControl, aim, plan
 from lar_sim.simulation.stepping import Measurement, Simulation
 
@@ -57,6 +60,28 @@ class Progress:
             sys.stderr.flush()
 
 
+def record_compiled(writer, records, n_tethers: int, control: bool) -> None:
+    """What ``simulate`` records each period that ``CompiledLoop.run`` stepped (records: its
+    periods' times, law points, their velocities and commands): the clock and every tether's
+    top state (``msgs.control_rate_messages``), then (closed loop) every tether's length
+    command. A log in
+    memory that keeps none of these topics only counts them."""
+    times, tops, vels, cmds = records
+    cmd_topics = [msgs.length_cmd_topic(i)[0] for i in range(n_tethers)]
+    top_topics = [msgs.top_state_topic(i)[0] for i in range(n_tethers)]
+    if isinstance(writer, MemoryLog) and writer.topics.isdisjoint(
+            [msgs.CLOCK[0], *cmd_topics, *top_topics]):
+        writer.count += len(times) * (1 + n_tethers * (2 if control else 1))
+        return
+    for j, t in enumerate(times.tolist()):
+        ns = msgs.to_ns(t)
+        point = SimpleNamespace(t=t, top_positions=tops[j], top_velocities=vels[j])
+        for topic, _type, m in msgs.control_rate_messages(point):
+            writer.write(topic, ns, m)
+        for i in range(n_tethers if control else 0):
+            writer.write(cmd_topics[i], ns, msgs.float64(float(cmds[j, i])))
+
+
 def record_topics(writer: LogWriter, n_tethers: int) -> None:
     for topic in msgs.state_topics(n_tethers) + msgs.control_topics(n_tethers):
         writer.add_topic(topic.name, topic.type, topic.latched)
@@ -82,14 +107,21 @@ class RunStats:
 
 
 def simulate(scn: Scenario, duration: float, control: bool = True, out=None, seed: int | None = None,
-             progress: bool = True, start=None, wind=None, repointings=()) -> dict:
+             progress: bool = True, start=None, wind=None, repointings=(),
+             loop: str = "compiled") -> dict:
     """Run the dynamics from the statics answer; returns the summary (the --json contract).
 
     ``out``: the MCAP log to record (a path), or a ``MemoryLog`` that receives the same messages.
 
     ``repointings``: (t0, target CP) pairs, each planned as the statics server plans a pointing
     request stamped t0 and followed as the node graph follows it (``simulation.repointing``):
-    the same path, feed-forward and controllers, evaluated at the same measurement times."""
+    the same path, feed-forward and controllers, evaluated at the same measurement times.
+
+    ``loop``: "compiled" runs the periods between the recorded ones in one compiled call each
+    where the run allows it (``simulation.closed_loop``; the same arithmetic, to round-off),
+    "python" steps every period here."""
+    if loop not in ("compiled", "python"):
+        raise ValueError(f"loop must be 'compiled' or 'python', got {loop!r}")
     if not (math.isfinite(duration) and duration > 0):
         raise ScenarioError(f"duration must be a positive number of seconds, got {duration}")
     seed = scn.seed if seed is None else seed
@@ -135,8 +167,35 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
     bar = Progress(n_periods, "simulate", enabled=progress)
     reasons: list[str] = []
     wall = time.perf_counter()
+    fast = (CompiledLoop.create(sim, controllers, len(announced) == 1)
+            if loop == "compiled" else None)
+    slow = set()  # periods the compiled loop handed back (a re-mesh, a refused command)
+
+    def recorded(k):  # a period whose measurement is recorded or acted on here, not compiled
+        return (k == 0 or k >= n_periods or k in slow or k % emitter.record_every == 0
+                or k % emitter.marker_every == 0
+                or (writer is not None and k % emitter.diag_every == 0)
+                or (sim.cut is not None and not sim.data.winch.failed[sim.cut[0]]
+                    and k * period >= sim.cut[1] - 1e-9))
+
     try:
-        for k in range(n_periods + 1):
+        k = 0
+        while True:
+            if fast is not None and not recorded(k):
+                end = k + 1
+                while not recorded(end):
+                    end += 1
+                done, why, records = fast.run(k, end - k, stats)
+                if writer is not None:
+                    record_compiled(writer, records, model.n_tethers, bool(controllers))
+                k += done
+                if why == kernel_mod.LOOP_DIVERGED:
+                    raise SimulationError(f"the dynamics diverged near t = {(k - 1) * period:.3f} s "
+                                          "(non-finite state)")
+                if why != kernel_mod.LOOP_DONE:
+                    slow.add(k)
+                bar.update(k, f"t={sim.t:7.2f} s")
+                continue
             t_ctrl = msgs.stamp_to_time(msgs.stamp(sim.t))  # the measurement's time as a node reads it
             rep = schedule.at(t_ctrl)
             aim(sim, rep.path.at(t_ctrl))
@@ -161,7 +220,8 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
             if k == n_periods:
                 break
             sim.advance(expect_commands=bool(controllers))
-            bar.update(k + 1, f"t={sim.t:7.2f} s")
+            k += 1
+            bar.update(k, f"t={sim.t:7.2f} s")
     finally:
         bar.close()
         if writer is not None:

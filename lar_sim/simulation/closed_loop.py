@@ -1,0 +1,152 @@
+"""The headless closed loop between its recorded periods, compiled (issue 10).
+
+``tools.run.simulate`` steps the lockstep protocol period by period in Python: measure, every
+tether's controller answers, the winches take the commands, the dynamics advance. With the
+dynamics compiled, that Python (``Simulation.measure``, three ``TetherControl.command``, the
+emitter) costs more than the physics: a controlled TCOM 71M period at 1 kHz spends about
+0.15 ms in the kernel and 2 ms around it. Between two periods whose state is recorded, nothing
+of the measurement is needed except the law's points and the run's extremes, so
+:class:`CompiledLoop` runs those periods in ``kernel._closed_loop``: the same arithmetic as the
+Python objects (the PID of ``lar_control.pid``, ``Winches.command``/``plan``/``finish_period``,
+``RunStats``), which it reads its memory from and hands it back to, so the Python periods
+around it continue where it stopped. test/test_closed_loop.py holds the two loops' runs to
+1e-9 m.
+
+It serves the open loop and the runs whose controllers are the scenario's own PID law
+(``pid`` or ``scheduled``), at a fixed pointing, on the compiled kernel; a run with
+re-pointings, another law or the numpy reference steps in Python throughout (``why_not``
+says why).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lar_control.pid import ScheduledPID, WinchPID
+from lar_sim.simulation import kernel as period_kernel
+from lar_sim.simulation.repointing import control_target
+
+
+def control_times(k0: int, n: int, period: float) -> np.ndarray:
+    """The times the controllers read for periods k0 .. k0 + n - 1: each period's start
+    ``k * period`` through a header stamp (``msgs.stamp_to_time(msgs.stamp(t))``, vectorised:
+    round half to even to the nanosecond, then seconds plus nanoseconds times 1e-9)."""
+    t = np.arange(k0, k0 + n) * period
+    ns = np.rint(t * 1e9).astype(np.int64)
+    sec, nsec = ns // 1_000_000_000, ns % 1_000_000_000
+    return sec.astype(float) + nsec.astype(float) * 1e-9
+
+
+class CompiledLoop:
+    """Runs spans of a headless closed loop's periods in one compiled call each (see the
+    module). Built by :meth:`create` after the run's first period has been stepped in Python
+    (the controllers then hold their memory and base lengths)."""
+
+    def __init__(self, sim, controllers):
+        self.sim, self.controllers = sim, controllers
+        m, k = sim.model, sim._kernel
+        self.kernel = k
+        scn = m.scenario
+        nt = m.n_tethers
+        self.gains, self.limits, self.reference = np.zeros(5), np.zeros(2), 0.0
+        self.winch_pos = np.ascontiguousarray(m.winches, float)
+        points = [None] * nt
+        if controllers:
+            first = controllers[0].pid
+            g = first.gains
+            self.gains = np.array([g.kd, g.kp, g.ki, g.start_delay, g.ramp_time], float)
+            self.limits = np.array(first.limits, float)
+            self.reference = (first.reference_distance if isinstance(first, ScheduledPID)
+                              else 0.0)
+            self.winch_pos = np.ascontiguousarray([c.pid.winch for c in controllers], float)
+            points = [c.body_point for c in controllers]
+        else:  # the open loop records the laws' points all the same: the CP, or attachments
+            from lar_sim.simulation.repointing import controlled_point
+
+            points = [controlled_point(scn, i) for i in range(nt)]
+        self.top_segs = np.ascontiguousarray(m.tether_segments[:, -1], np.int64)
+        self.body_offset, self.body_points = -1, np.zeros((nt, 3))
+        if points[0] is not None:
+            body = next(b for b, rn in enumerate(m.rigid) if rn.node == m.payload)
+            self.body_offset = 6 * m.n_free + 7 * body
+            self.body_points = np.ascontiguousarray(points, float)
+        self.remesh = (scn.integrator.remesh_min_ratio, scn.integrator.remesh_max_ratio)
+
+    @staticmethod
+    def why_not(sim, controllers, fixed_pointing: bool) -> str | None:
+        """Why this run's periods cannot be compiled, or None."""
+        if sim._kernel is None:
+            return "the numpy reference integrates"
+        if not fixed_pointing:
+            return "the run re-points"
+        if not controllers:
+            return None  # the open loop
+        laws = {type(c.pid) for c in controllers}
+        if not laws <= {WinchPID, ScheduledPID} or len(laws) != 1:
+            return f"controller law(s) {sorted(t.__name__ for t in laws)}"
+        g = {(c.pid.gains, c.pid.limits, getattr(c.pid, "reference_distance", 0.0))
+             for c in controllers}
+        if len(g) != 1:
+            return "the tethers' controllers differ in gains or limits"
+        if len({c.body_point is None for c in controllers}) != 1:
+            return "some laws regulate the CP and some an attachment"
+        return None
+
+    @classmethod
+    def create(cls, sim, controllers, fixed_pointing: bool) -> "CompiledLoop | None":
+        """The compiled loop for this run, or None where it steps in Python."""
+        if cls.why_not(sim, controllers, fixed_pointing) is not None:
+            return None
+        return cls(sim, controllers)
+
+    def run(self, k0: int, n: int, stats) -> tuple[int, int, tuple]:
+        """Periods k0 .. k0 + n - 1 from ``sim``'s state (which must be at period k0): each
+        measured, commanded and advanced as ``simulate`` does, ``stats`` (a RunStats) updated.
+        Returns (periods done, why it stopped: a ``kernel.LOOP_*``, the records (time, law
+        points, their velocities, commands) of the periods done)."""
+        sim, d, cs = self.sim, self.sim.data, self.controllers
+        assert d.k == k0, (d.k, k0)
+        s, cfg = d.winch, sim.winches.cfg
+        nt = sim.model.n_tethers
+        mem = [c.pid.state() for c in cs] or [(0.0, 0.0, 0.0)] * nt
+        integral = np.array([m[0] for m in mem], float)
+        prev_distance = np.array([m[1] for m in mem], float)
+        prev_t = np.array([m[2] for m in mem], float)
+        tc = control_times(k0, n, sim.period)
+        law_distance, base = np.zeros(nt), np.zeros(nt)
+        if cs:
+            sp = cs[0].setpoint(tc[0])
+            law_distance = np.array([c.pid.distance(control_target(sp, c.body_point))
+                                     for c in cs])
+            base = np.array([c.pid.initial_length for c in cs], float)
+        st = np.array([stats.max_in_plane, stats.max_out_of_plane, stats.tension_min,
+                       stats.tension_max, stats.power_max], float)
+        tops, vels, cmds = np.empty((n, nt, 3)), np.empty((n, nt, 3)), np.empty((n, nt))
+        for name in ("total", "target", "rate", "last_command_time"):
+            setattr(s, name, np.ascontiguousarray(getattr(s, name), float))
+        s.holding = np.ascontiguousarray(s.holding, bool)
+        k = self.kernel
+        y, l0, done, code = period_kernel._closed_loop(
+            k.pt, np.ascontiguousarray(d.y, float), np.ascontiguousarray(d.l0, float), k.lower,
+            self.top_segs, s.total, s.target, s.rate, s.last_command_time, s.holding, s.failed,
+            int(k0), int(n), float(sim.period), tc, float(cfg.command_timeout),
+            float(cfg.max_acceleration), float(cfg.max_rate), float(sim.dt),
+            int(sim.steps_per_period), d.alive, k.tether_nodes, k.ground_array(sim.ground), k.tether_segments,
+            float(self.remesh[0]), float(self.remesh[1]), int(sim.model.payload),
+            int(self.body_offset), self.body_points, self.winch_pos, law_distance, base,
+            self.gains, self.limits, float(self.reference), integral, prev_distance, prev_t,
+            np.ascontiguousarray(d.cp_desired, float), np.ascontiguousarray(d.basis, float), st,
+            tops, vels, cmds, bool(cs))
+        if done:
+            d.y, d.l0 = y, l0
+            d.k += done
+            d.t = d.k * sim.period
+            d.rhs_evaluations += 4 * sim.steps_per_period * done
+            for i, c in enumerate(cs):
+                c.pid.set_state(integral[i], prev_distance[i], prev_t[i])
+                c.answered = max(c.answered, float(tc[done - 1]))
+            (stats.max_in_plane, stats.max_out_of_plane, stats.tension_min, stats.tension_max,
+             stats.power_max) = (float(v) for v in st)
+        times = np.arange(k0, k0 + done) * sim.period
+        return done, int(code), (times, tops[:done], vels[:done], cmds[:done])
+

@@ -1,0 +1,202 @@
+"""The compiled closed loop (simulation.closed_loop, issue 10) against the Python loop of
+tools.run.simulate: the same run, every recorded sample within 1e-9 m (positions, CP errors)
+and 1e-6 N (tensions, about 1e-11 of them), the run's extremes alike, the same messages; for the
+point payload, a rigid platform whose laws regulate its attachments under the scheduled law,
+a tether cut, frequent re-meshes, a logged run and the TCOM 71M at 1 kHz."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lar_sim import scenario as scenario_mod
+from lar_sim.io.mcap_log import MemoryLog, read_messages
+from lar_sim.physics.model import build
+from lar_sim.simulation import closed_loop, kernel
+from lar_sim.tools.report import TOPICS, RunSeries
+from lar_sim.tools.run import simulate
+
+pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason=kernel.UNAVAILABLE_REASON)
+
+TURBULENT = {"wind.turbulence.enabled": True, "controller.start_delay": 2.0,
+             "controller.gain_ramp_time": 4.0}
+LENGTH = ("m", 1e-9)
+# a reel rate reels a command's difference within one period: 1e-9 m over 0.01 s
+RATE = ("m/s", 1e-7)
+# each recorded series' columns after the time: what they hold, so what bound applies
+SERIES = {"cp_error": [LENGTH] * 3, "payload_pose": [LENGTH] * 3 + [("", 1e-9)] * 4,
+          "aerostat_pose": [LENGTH] * 3 + [("", 1e-9)] * 4, "wind_payload": [("m/s", 1e-9)] * 3}
+
+
+def run(scn, duration, loop, control=True):
+    """simulate's result and its recorded series, the log kept in memory."""
+    series = RunSeries("<memory>")
+    log = MemoryLog(TOPICS, series.add)
+    res = simulate(scn, duration, control=control, out=log, seed=3, progress=False, loop=loop)
+    return res, series.finish({})
+
+
+def compiled_periods(monkeypatch):
+    """A counter of the periods CompiledLoop.run stepped."""
+    count = [0]
+    original = closed_loop.CompiledLoop.run
+
+    def counted(self, k0, n, stats):
+        out = original(self, k0, n, stats)
+        count[0] += out[0]
+        return out
+
+    monkeypatch.setattr(closed_loop.CompiledLoop, "run", counted)
+    return count
+
+
+def assert_same(monkeypatch, scn, duration, min_compiled=0.4, moved=0.01, control=True):
+    count = compiled_periods(monkeypatch)
+    ref, ref_s = run(scn, duration, "python", control)
+    assert count[0] == 0
+    got, got_s = run(scn, duration, "compiled", control)
+    n_periods = round(duration / scn.controller.period)
+    assert count[0] >= min_compiled * n_periods, f"only {count[0]} of {n_periods} periods compiled"
+    for key, cols in SERIES.items():
+        a, b = got_s["data"][key], ref_s["data"][key]
+        assert a.shape == b.shape and np.array_equal(a[:, 0], b[:, 0]), key
+        for c, (unit, tol) in enumerate(cols, start=1):
+            gap = float(np.max(np.abs(a[:, c] - b[:, c])))
+            assert gap <= tol, f"{key} column {c}: {gap:.3g} {unit} apart"
+    # a tension is held to what 1e-9 m of stretch and 1e-9 m/s of stretch rate make in the
+    # stiffest segment (EA / l0 and c_v of Eq. 4.3), a power to T dv + v dT
+    a, b = got_s["data"]["winches_state"], ref_s["data"]["winches_state"]
+    n = (a.shape[1] - 1) // 3  # lengths, reel rates, tensions of each winch
+    model = build(scn)
+    l0 = model.equal_segment_lengths(b[0, 1:1 + n])
+    force = ("N", float(np.max(model.EA / l0)) * 1e-9 + float(np.max(model.cv)) * 1e-9)
+    assert a.shape == b.shape
+    for cols, (unit, tol) in ((slice(1, 1 + n), LENGTH), (slice(1 + n, 1 + 2 * n), RATE),
+                              (slice(1 + 2 * n, None), force)):
+        gap = float(np.max(np.abs(a[:, cols] - b[:, cols])))
+        assert gap <= tol, f"winch state {cols}: {gap:.3g} {unit} apart"
+    for k in ("max_error_in_focal_plane", "max_error_out_of_focal_plane"):
+        assert abs(got[k] - ref[k]) <= 1e-9, k
+    for k in ("tension_min", "tension_max"):
+        assert abs(got[k] - ref[k]) <= force[1], k
+    power = ref["tension_max"] * RATE[1] + scn.winch.max_rate * force[1]
+    assert abs(got["winch_power_max"] - ref["winch_power_max"]) <= power
+    assert got["messages"] == ref["messages"]
+    assert got["rejected_commands"] == ref["rejected_commands"] == 0
+    assert got_s["failures"] == ref_s["failures"]
+    assert np.ptp(ref_s["data"]["cp_error"][:, 1]) > moved  # the gusts did move the payload [m]
+    return got, ref, got_s
+
+
+def test_point_payload_turbulent_closed_loop_matches_the_python_loop(monkeypatch):
+    """The gains ramp on mid-run (2 s delay, 4 s ramp): 12 s at 100 Hz, half the periods
+    between the 50 Hz records compiled."""
+    scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT)
+    assert_same(monkeypatch, scn, 12.0)
+
+
+def test_open_loop_matches_the_python_loop(monkeypatch):
+    """No controllers: the winches hold their lengths, the gusts move the payload."""
+    scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT)
+    assert_same(monkeypatch, scn, 8.0, control=False)
+
+
+def test_rigid_platform_attachment_laws_scheduled_gains(monkeypatch):
+    """Eq. 4.16's attachment points on a rigid platform (3 m offsets), the gains scheduled on
+    each tether's length (ScheduledPID)."""
+    from test_bodies import offset_scenario
+
+    scn = offset_scenario().with_overrides(**TURBULENT, **{
+        "controller.target": "attachments", "controller.law": "scheduled"})
+    assert_same(monkeypatch, scn, 10.0)
+
+
+def test_tether_cut_in_the_compiled_loop(monkeypatch):
+    """Tether 2 cut at its winch at 3.015 s (between two recorded periods): the cut period
+    goes to Python, the dead segment and the stopped winch then run compiled."""
+    scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT, **{
+        "events.cut_tether": 2, "events.cut_time": 3.015, "events.cut_end": "winch"})
+    _, _, s = assert_same(monkeypatch, scn, 8.0)
+    # applied in the period from 3.02 s (after its measurement), so first reported at 3.03 s
+    # and first recorded (50 Hz) at 3.04 s
+    assert s["failures"] == {1: pytest.approx(3.04)}
+
+
+def test_frequent_remeshes_hand_periods_back(monkeypatch):
+    """A re-mesh band of 0.02 % makes the winches' reeling re-mesh often: each due re-mesh is
+    stepped in Python, the run still the Python loop's."""
+    scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT, **{
+        "integrator.remesh_min_ratio": 0.9999, "integrator.remesh_max_ratio": 1.0001})
+    remeshes = []
+    original = closed_loop.CompiledLoop.run
+
+    def spy(self, k0, n, stats):
+        out = original(self, k0, n, stats)
+        remeshes.append(out[1] == kernel.LOOP_REMESH)
+        return out
+
+    monkeypatch.setattr(closed_loop.CompiledLoop, "run", spy)
+    assert_same(monkeypatch, scn, 8.0, min_compiled=0.2)
+    assert sum(remeshes) >= 3, f"{sum(remeshes)} hand-backs for a re-mesh"
+
+
+def test_logged_run_records_the_same_messages(tmp_path):
+    """A run written to MCAP: the same topics in the same order, every clock and length
+    command and top state alike (1e-9)."""
+    scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT)
+    logs = {}
+    for loop in ("python", "compiled"):
+        path = tmp_path / f"{loop}.mcap"
+        simulate(scn, 4.0, control=True, out=path, seed=2, progress=False, loop=loop)
+        logs[loop] = list(read_messages(path))
+    a, b = logs["compiled"], logs["python"]
+    assert [(m[0], m[2]) for m in a] == [(m[0], m[2]) for m in b]
+    checked = 0
+    for (topic, _, _, ma), (_, _, _, mb) in zip(a, b):
+        if topic.endswith("/length_cmd"):
+            assert abs(ma.data - mb.data) <= 1e-9
+            checked += 1
+        elif topic.endswith("/top_state"):
+            pa, pb = ma.pose.pose.position, mb.pose.pose.position
+            assert max(abs(pa.x - pb.x), abs(pa.y - pb.y), abs(pa.z - pb.z)) <= 1e-9
+        elif topic == "/clock":
+            assert (ma.clock.sec, ma.clock.nanosec) == (mb.clock.sec, mb.clock.nanosec)
+    assert checked == 3 * 401
+
+
+def test_tcom71m_at_1khz(monkeypatch):
+    """The streamlined aerostat's run at its 1 kHz control rate: 19 of every 20 periods
+    compiled."""
+    scn = scenario_mod.load("triple_tcom71m").with_overrides(**{
+        "wind.turbulence.enabled": True, "controller.start_delay": 1.0,
+        "controller.gain_ramp_time": 2.0})
+    assert_same(monkeypatch, scn, 4.0, min_compiled=0.9, moved=0.002)
+
+
+def test_control_times_are_the_stamps_a_node_reads():
+    """control_times equals msgs.stamp_to_time(msgs.stamp(k T)) for every k, to the bit."""
+    from lar_sim.io import messages as msgs
+
+    for period in (0.01, 0.001, 0.002, 1 / 300):
+        got = closed_loop.control_times(0, 20001, period)
+        want = [msgs.stamp_to_time(msgs.stamp(k * period)) for k in range(20001)]
+        assert got.tolist() == want
+
+
+def test_why_not():
+    """The runs that step in Python say why: the numpy reference, re-pointing."""
+    from lar_sim import statics
+    from lar_sim.physics.model import build
+    from lar_sim.simulation.repointing import Repointing, TetherControl
+    from lar_sim.simulation.stepping import Simulation
+
+    scn = scenario_mod.load("triple_sphere")
+    model = build(scn)
+    eq = statics.equilibrium(model)
+    hold = Repointing.hold(eq.desired_cp, eq.tether_lengths(model))
+    cs = [TetherControl(scn, model.winches, i, hold) for i in range(3)]
+    why = closed_loop.CompiledLoop.why_not
+    assert why(Simulation(model, eq, kernel="numba"), cs, True) is None
+    assert "numpy" in why(Simulation(model, eq, kernel="numpy"), cs, True)
+    assert why(Simulation(model, eq, kernel="numba"), [], True) is None  # the open loop
+    assert "re-points" in why(Simulation(model, eq, kernel="numba"), cs, False)
