@@ -49,6 +49,7 @@ class CompiledLoop:
         scn = m.scenario
         nt = m.n_tethers
         self.gains, self.limits, self.reference = np.zeros(5), np.zeros(2), 0.0
+        self.law_distance = np.zeros(nt)
         self.winch_pos = np.ascontiguousarray(m.winches, float)
         points = [None] * nt
         if controllers:
@@ -60,6 +61,9 @@ class CompiledLoop:
                               else 0.0)
             self.winch_pos = np.ascontiguousarray([c.pid.winch for c in controllers], float)
             points = [c.body_point for c in controllers]
+            sp = controllers[0].setpoint(0.0)  # the fixed pointing's: L_d of Eq. 4.5 is constant
+            self.law_distance = np.array([c.pid.distance(control_target(sp, c.body_point))
+                                          for c in controllers])
         else:  # the open loop records the laws' points all the same: the CP, or attachments
             from lar_sim.simulation.repointing import controlled_point
 
@@ -113,12 +117,7 @@ class CompiledLoop:
         prev_distance = np.array([m[1] for m in mem], float)
         prev_t = np.array([m[2] for m in mem], float)
         tc = control_times(k0, n, sim.period)
-        law_distance, base = np.zeros(nt), np.zeros(nt)
-        if cs:
-            sp = cs[0].setpoint(tc[0])
-            law_distance = np.array([c.pid.distance(control_target(sp, c.body_point))
-                                     for c in cs])
-            base = np.array([c.pid.initial_length for c in cs], float)
+        base = np.array([c.pid.initial_length for c in cs], float) if cs else np.zeros(nt)
         st = np.array([stats.max_in_plane, stats.max_out_of_plane, stats.tension_min,
                        stats.tension_max, stats.power_max], float)
         tops, vels, cmds = np.empty((n, nt, 3)), np.empty((n, nt, 3)), np.empty((n, nt))
@@ -133,7 +132,7 @@ class CompiledLoop:
             float(cfg.max_acceleration), float(cfg.max_rate), float(sim.dt),
             int(sim.steps_per_period), d.alive, k.tether_nodes, k.ground_array(sim.ground), k.tether_segments,
             float(self.remesh[0]), float(self.remesh[1]), int(sim.model.payload),
-            int(self.body_offset), self.body_points, self.winch_pos, law_distance, base,
+            int(self.body_offset), self.body_points, self.winch_pos, self.law_distance, base,
             self.gains, self.limits, float(self.reference), integral, prev_distance, prev_t,
             np.ascontiguousarray(d.cp_desired, float), np.ascontiguousarray(d.basis, float), st,
             tops, vels, cmds, bool(cs))
