@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -63,8 +64,9 @@ class SlewPath:
     rate_deg_s: float
     accel_deg_s2: float
 
-    @property
+    @cached_property
     def angle_deg(self) -> float:
+        """The path's angle [deg] (computed once: every setpoint asks for it)."""
         return math.degrees(angle_between(self.start, self.end))
 
     @property

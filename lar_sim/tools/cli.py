@@ -110,7 +110,7 @@ def cmd_simulate(args) -> int:
         out = check_output_file(args.out, inputs=[scenario_mod.resolve_path(args.scenario)],
                                 force=args.force)
     res = simulate(scn, duration, control=not args.no_control, out=out, seed=args.seed,
-                   progress=not args.json)
+                   progress=not args.json, loop=args.loop)
     if args.json:
         print(json.dumps(res))
     else:
@@ -269,6 +269,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="RUN.mcap", help="MCAP log to write")
     s.add_argument("--force", action="store_true",
                    help="overwrite --out even if it exists and is not an MCAP log")
+    s.add_argument("--loop", choices=["compiled", "python"], default="compiled",
+                   help="step the periods between records in one compiled call (default), or "
+                   "every period in Python (the same run to round-off: a cross-check)")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("bench", help="real-time factor of the open-loop dynamics (vs MoorDyn)")
