@@ -37,6 +37,11 @@ def check_winch_range(cfg: WinchConfig, totals: np.ndarray) -> None:
                 f"{cfg.max_length:g}] m: widen the range")
 
 
+def diverged(t0: float) -> SimulationError:
+    """The error of a period from t0 whose state came out non-finite."""
+    return SimulationError(f"the dynamics diverged near t = {t0:.3f} s (non-finite state)")
+
+
 @dataclass
 class WinchState:
     """The mutable state of every winch (part of ``SimData``)."""
@@ -428,7 +433,7 @@ class Simulation:
                                          self.steps_per_period, self.ground)
         d.rhs_evaluations += 4 * self.steps_per_period
         if not finite:
-            raise SimulationError(f"the dynamics diverged near t = {t0:.3f} s (non-finite state)")
+            raise diverged(t0)
         d.y = y
         self.winches.finish_period(d.winch)
         d.l0 = l0

@@ -16,7 +16,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from lar_sim import statics
-from lar_sim.errors import ScenarioError, SimulationError
+from lar_sim.errors import ScenarioError
 from lar_sim.io import messages as msgs
 from lar_sim.io.driver import StateEmitter, status_list
 from lar_sim.io.mcap_log import LogWriter, MemoryLog, run_metadata
@@ -26,7 +26,7 @@ from lar_sim.scenario import Scenario
 from lar_sim.simulation import kernel as kernel_mod
 from lar_sim.simulation.closed_loop import CompiledLoop
 from lar_sim.simulation.repointing import Repointing, Schedule, TetherControl, aim, plan
-from lar_sim.simulation.stepping import Measurement, Simulation
+from lar_sim.simulation.stepping import Measurement, Simulation, diverged
 
 
 class Progress:
@@ -64,8 +64,7 @@ def record_compiled(writer, records, n_tethers: int, control: bool) -> None:
     """What ``simulate`` records each period that ``CompiledLoop.run`` stepped (records: its
     periods' times, law points, their velocities and commands): the clock and every tether's
     top state (``msgs.control_rate_messages``), then (closed loop) every tether's length
-    command. A log in
-    memory that keeps none of these topics only counts them."""
+    command. A log in memory that keeps none of these topics only counts them."""
     times, tops, vels, cmds = records
     cmd_topics = [msgs.length_cmd_topic(i)[0] for i in range(n_tethers)]
     top_topics = [msgs.top_state_topic(i)[0] for i in range(n_tethers)]
@@ -190,8 +189,7 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
                     record_compiled(writer, records, model.n_tethers, bool(controllers))
                 k += done
                 if why == kernel_mod.LOOP_DIVERGED:
-                    raise SimulationError(f"the dynamics diverged near t = {(k - 1) * period:.3f} s "
-                                          "(non-finite state)")
+                    raise diverged((k - 1) * period)
                 if why != kernel_mod.LOOP_DONE:
                     slow.add(k)
                 bar.update(k, f"t={sim.t:7.2f} s")
