@@ -41,8 +41,8 @@ def compiled_periods(monkeypatch):
     count = [0]
     original = closed_loop.CompiledLoop.run
 
-    def counted(self, k0, n, stats):
-        out = original(self, k0, n, stats)
+    def counted(self, k0, n, stats, *args):
+        out = original(self, k0, n, stats, *args)
         count[0] += out[0]
         return out
 
@@ -113,10 +113,13 @@ def test_rigid_platform_attachment_laws_scheduled_gains(monkeypatch):
 
 def test_tether_cut_in_the_compiled_loop(monkeypatch):
     """Tether 2 cut at its winch at 3.015 s (between two recorded periods): the cut period
-    goes to Python, the dead segment and the stopped winch then run compiled."""
+    goes to Python, the dead segment and the stopped winch then run compiled. The two other
+    tethers then go slack and taut again with their winches at full rate, and that amplifies a
+    round-off difference between the loops about 30 times a second (1e-12 m in the winch
+    lengths at 6 s, 1e-9 m at 7.8 s), so the runs are compared over 6 s."""
     scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT, **{
         "events.cut_tether": 2, "events.cut_time": 3.015, "events.cut_end": "winch"})
-    _, _, s = assert_same(monkeypatch, scn, 8.0)
+    _, _, s = assert_same(monkeypatch, scn, 6.0)
     # applied in the period from 3.02 s (after its measurement), so first reported at 3.03 s
     # and first recorded (50 Hz) at 3.04 s
     assert s["failures"] == {1: pytest.approx(3.04)}
@@ -130,8 +133,8 @@ def test_frequent_remeshes_hand_periods_back(monkeypatch):
     remeshes = []
     original = closed_loop.CompiledLoop.run
 
-    def spy(self, k0, n, stats):
-        out = original(self, k0, n, stats)
+    def spy(self, k0, n, stats, *args):
+        out = original(self, k0, n, stats, *args)
         remeshes.append(out[1] == kernel.LOOP_REMESH)
         return out
 
@@ -140,28 +143,53 @@ def test_frequent_remeshes_hand_periods_back(monkeypatch):
     assert sum(remeshes) >= 3, f"{sum(remeshes)} hand-backs for a re-mesh"
 
 
-def test_logged_run_records_the_same_messages(tmp_path):
-    """A run written to MCAP: the same topics in the same order, every clock and length
-    command and top state alike (1e-9)."""
-    scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT)
+def leaves(m, path=""):
+    """(path, value) of every field of a decoded message, nested fields and arrays walked."""
+    if isinstance(m, (list, tuple)):
+        for i, v in enumerate(m):
+            yield from leaves(v, f"{path}[{i}]")
+    elif hasattr(m, "__slots__"):
+        for name in m.__slots__:
+            yield from leaves(getattr(m, name), f"{path}.{name}")
+    else:
+        yield path, m
+
+
+@pytest.mark.parametrize("name,duration", [("triple_sphere", 4.0), ("triple_tcom71m", 1.0)])
+def test_logged_run_records_the_same_messages(tmp_path, name, duration):
+    """A run written to MCAP: the same topics in the same order at the same times, every
+    string alike and every number of every message within what round-off allows (1e-9 m for a
+    position, attitude or command, 1e-7 m/s for a velocity, the stiffest segment's 1e-9 m of
+    stretch for a tension; markers and diagnostics apart). The TCOM 71M's rigid aerostat has an
+    attitude and an angular velocity to record."""
+    scn = scenario_mod.load(name).with_overrides(**TURBULENT)
     logs = {}
     for loop in ("python", "compiled"):
         path = tmp_path / f"{loop}.mcap"
-        simulate(scn, 4.0, control=True, out=path, seed=2, progress=False, loop=loop)
+        simulate(scn, duration, control=True, out=path, seed=2, progress=False, loop=loop)
         logs[loop] = list(read_messages(path))
     a, b = logs["compiled"], logs["python"]
     assert [(m[0], m[2]) for m in a] == [(m[0], m[2]) for m in b]
+    model = build(scn)
+    lengths = next(m for m in b if m[0] == "/lar/winches/state")[3].position
+    force = (float(np.max(model.EA / model.equal_segment_lengths(np.array(lengths)))) * 1e-9
+             + float(np.max(model.cv)) * 1e-9)
+    tension = max(max(m[3].effort) for m in b if m[0] == "/lar/winches/state")
     checked = 0
     for (topic, _, _, ma), (_, _, _, mb) in zip(a, b):
-        if topic.endswith("/length_cmd"):
-            assert abs(ma.data - mb.data) <= 1e-9
+        if topic in ("/lar/markers", "/diagnostics"):
+            continue
+        for (field, x), (_, y) in zip(leaves(ma), leaves(mb), strict=True):
+            if isinstance(x, str):
+                assert x == y, (topic, field)
+                continue
+            tol = (tension * RATE[1] + scn.winch.max_rate * force if topic == "/lar/winches/power"
+                   else force if "effort" in field
+                   else RATE[1] if "velocity" in field or "twist" in field
+                   else LENGTH[1])
+            assert abs(float(x) - float(y)) <= tol, (topic, field, float(x) - float(y))
             checked += 1
-        elif topic.endswith("/top_state"):
-            pa, pb = ma.pose.pose.position, mb.pose.pose.position
-            assert max(abs(pa.x - pb.x), abs(pa.y - pb.y), abs(pa.z - pb.z)) <= 1e-9
-        elif topic == "/clock":
-            assert (ma.clock.sec, ma.clock.nanosec) == (mb.clock.sec, mb.clock.nanosec)
-    assert checked == 3 * 401
+    assert checked > 30 * round(duration / scn.controller.period)
 
 
 def test_tcom71m_at_1khz(monkeypatch):

@@ -1,12 +1,13 @@
-"""The headless closed loop between its recorded periods, compiled (issue 10).
+"""The headless closed loop between the periods Python must step, compiled (issue 10).
 
 ``tools.run.simulate`` steps the lockstep protocol period by period in Python: measure, every
 tether's controller answers, the winches take the commands, the dynamics advance. With the
 dynamics compiled, that Python (``Simulation.measure``, three ``TetherControl.command``, the
 emitter) costs more than the physics: a controlled TCOM 71M period at 1 kHz spends about
-0.15 ms in the kernel and 2 ms around it. Between two periods whose state is recorded, nothing
-of the measurement is needed except the law's points and the run's extremes, so
-:class:`CompiledLoop` runs those periods in ``kernel._closed_loop``: the same arithmetic as the
+0.15 ms in the kernel and 2 ms around it. Between the periods that must be stepped here (the
+first and last, events, markers, diagnostics), nothing of the measurement is needed except the
+law's points, the run's extremes and, at the recording rate, the fields of the state messages,
+so :class:`CompiledLoop` runs those periods in ``kernel._closed_loop``: the same arithmetic as the
 Python objects (the PID of ``lar_control.pid``, ``Winches.command``/``plan``/``finish_period``,
 ``RunStats``), which it reads its memory from and hands it back to, so the Python periods
 around it continue where it stopped. test/test_closed_loop.py holds the two loops' runs to
@@ -75,6 +76,10 @@ class CompiledLoop:
             self.body_offset = 6 * m.n_free + 7 * body
             self.body_points = np.ascontiguousarray(points, float)
         self.remesh = (scn.integrator.remesh_min_ratio, scn.integrator.remesh_max_ratio)
+        offsets = {rn.node: 6 * m.n_free + 7 * b for b, rn in enumerate(m.rigid)}
+        self.payload_body = offsets.get(m.payload, -1)
+        self.aerostat_body = offsets.get(m.aerostat, -1)
+        self.columns = period_kernel.record_columns(nt)
 
     @staticmethod
     def why_not(sim, controllers, fixed_pointing: bool) -> str | None:
@@ -103,11 +108,13 @@ class CompiledLoop:
             return None
         return cls(sim, controllers)
 
-    def run(self, k0: int, n: int, stats) -> tuple[int, int, tuple]:
+    def run(self, k0: int, n: int, stats, record_every: int = 0) -> tuple[int, int, tuple]:
         """Periods k0 .. k0 + n - 1 from ``sim``'s state (which must be at period k0): each
         measured, commanded and advanced as ``simulate`` does, ``stats`` (a RunStats) updated.
         Returns (periods done, why it stopped: a ``kernel.LOOP_*``, the records (time, law
-        points, their velocities, commands) of the periods done)."""
+        points, their velocities, commands) of the periods done, and the state rows
+        (``kernel.record_columns``) of those done periods k with k % ``record_every`` == 0
+        (none when ``record_every`` is 0))."""
         sim, d, cs = self.sim, self.sim.data, self.controllers
         assert d.k == k0, (d.k, k0)
         s, cfg = d.winch, sim.winches.cfg
@@ -121,6 +128,9 @@ class CompiledLoop:
         st = np.array([stats.max_in_plane, stats.max_out_of_plane, stats.tension_min,
                        stats.tension_max, stats.power_max], float)
         tops, vels, cmds = np.empty((n, nt, 3)), np.empty((n, nt, 3)), np.empty((n, nt))
+        every = max(0, int(record_every))
+        rows = np.empty((len(range(-k0 % every, n, every)) if every else 0,
+                         self.columns["failed"].stop))
         for name in ("total", "target", "rate", "last_command_time"):
             setattr(s, name, np.ascontiguousarray(getattr(s, name), float))
         s.holding = np.ascontiguousarray(s.holding, bool)
@@ -135,7 +145,8 @@ class CompiledLoop:
             int(self.body_offset), self.body_points, self.winch_pos, self.law_distance, base,
             self.gains, self.limits, float(self.reference), integral, prev_distance, prev_t,
             np.ascontiguousarray(d.cp_desired, float), np.ascontiguousarray(d.basis, float), st,
-            tops, vels, cmds, bool(cs))
+            tops, vels, cmds, bool(cs), int(sim.model.aerostat), int(self.payload_body),
+            int(self.aerostat_body), every, rows)
         if done:
             d.y, d.l0 = y, l0
             d.k += done
@@ -147,5 +158,6 @@ class CompiledLoop:
             (stats.max_in_plane, stats.max_out_of_plane, stats.tension_min, stats.tension_max,
              stats.power_max) = (float(v) for v in st)
         times = np.arange(k0, k0 + done) * sim.period
-        return done, int(code), (times, tops[:done], vels[:done], cmds[:done])
+        kept = len(range(-k0 % every, done, every)) if every else 0
+        return done, int(code), (times, tops[:done], vels[:done], cmds[:done], rows[:kept])
 

@@ -780,6 +780,78 @@ def _advance(pt, y0, l0_start, lower, total, target, rate, last_command_time, ho
     return y, l0, finite, target, holding, v
 
 
+def record_columns(n_tethers: int) -> dict:
+    """The columns of ``_closed_loop``'s record rows: name -> slice."""
+    widths = [("t", 1), ("payload_position", 3), ("payload_attitude", 4),
+              ("aerostat_position", 3), ("aerostat_attitude", 4), ("payload_velocity", 3),
+              ("aerostat_velocity", 3), ("aerostat_angular_velocity", 3),
+              ("lengths", n_tethers), ("reel_rates", n_tethers), ("winch_tensions", n_tethers),
+              ("winch_power", n_tethers), ("wind_payload", 3), ("wind_aerostat", 3),
+              ("cp_error", 3), ("failed", n_tethers)]
+    out, at = {}, 0
+    for name, n in widths:
+        out[name] = slice(at, at + n)
+        at += n
+    return out
+
+
+@_jit(inline=True)
+def _record_row(p, y, w, row, t, payload, aerostat, payload_body, aerostat_body, total, rate,
+                lower, failed, e0, e1, e2, R):
+    """One record row of ``_closed_loop`` (columns ``record_columns``): Simulation.measure's
+    fields that the state messages carry, from the period's gathered points ``w.G`` and segment
+    forces ``w.f_int``."""
+    nf = p.n_free
+    n3 = 3 * nf
+    ns = p.EA.size
+    nt = lower.size
+    row[0] = t
+    for c in range(3):
+        row[1 + c] = y[3 * payload + c]
+        row[8 + c] = y[3 * aerostat + c]
+        row[15 + c] = y[n3 + 3 * payload + c]
+        row[18 + c] = y[n3 + 3 * aerostat + c]
+    for at, o in ((4, payload_body), (11, aerostat_body)):
+        if o >= 0:
+            for c in range(4):
+                row[at + c] = y[o + c]
+        else:
+            row[at] = 1.0
+            row[at + 1] = row[at + 2] = row[at + 3] = 0.0
+    if aerostat_body >= 0:  # omega in the ground frame: R(q) omega_body
+        _quat_matrix(y, aerostat_body, R)
+        wx, wy, wz = y[aerostat_body + 4], y[aerostat_body + 5], y[aerostat_body + 6]
+        for c in range(3):
+            row[21 + c] = R[c, 0] * wx + R[c, 1] * wy + R[c, 2] * wz
+    else:
+        row[21] = row[22] = row[23] = 0.0
+    a = 24
+    for i in range(nt):
+        f = w.f_int[lower[i]]
+        row[a + i] = total[i]
+        row[a + nt + i] = rate[i]
+        row[a + 2 * nt + i] = f
+        row[a + 3 * nt + i] = -f * rate[i]
+        row[a + 4 * nt + 9 + i] = 1.0 if failed[i] else 0.0
+    gi = 0
+    gw = 0.0
+    if p.has_gusts:  # GustField.at
+        x = (t % p.gust_period) / p.gust_dt
+        gi = int(x)
+        gw = x - gi
+    a = 24 + 4 * nt
+    for e in range(2):  # the payload's and the aerostat's gust stations follow the segments'
+        z = w.G[2 * ns + e, 2]
+        u0, u1, u2 = _wind(p.wind_speed, p.wind_zg, p.wind_exp, p.wind_dir, p.has_gusts,
+                           p.gusts, z, ns + e, gi, gw)
+        row[a + 3 * e] = u0
+        row[a + 3 * e + 1] = u1
+        row[a + 3 * e + 2] = u2
+    row[a + 6] = e0
+    row[a + 7] = e1
+    row[a + 8] = e2
+
+
 # what _closed_loop stopped for (besides reaching n periods)
 LOOP_DONE, LOOP_REMESH, LOOP_REFUSED, LOOP_DIVERGED = 0, 1, 2, 3
 
@@ -790,7 +862,8 @@ def _closed_loop(pt, y0, l0_start, lower, top_segs, total, target, rate, last_co
                  steps, alive, tether_nodes, ground, tether_segments, remesh_lo, remesh_hi,
                  payload, body_offset, body_points, winch_pos, law_distance, base_length, gains,
                  limits, reference_distance, integral, prev_distance, prev_t, cp_desired, basis,
-                 stats, tops_out, vels_out, cmds_out, control):
+                 stats, tops_out, vels_out, cmds_out, control, aerostat, payload_body,
+                 aerostat_body, rec_every, rec_out):
     """Up to ``n`` control periods k0, k0 + 1, ... of the headless closed loop at a fixed
     pointing (tools.run.simulate between its recorded periods), in one call: at each period's
     start the measurement of the law's points and of the run's extremes (Simulation.measure,
@@ -805,6 +878,14 @@ def _closed_loop(pt, y0, l0_start, lower, top_segs, total, target, rate, last_co
     updated in place; each period's law points, their velocities and the commands go to the
     ``*_out`` rows. ``payload``: the payload's node; ``body_offset``: its rigid body's attitude
     in y when the laws regulate the platform's attachments ``body_points`` (Eq. 4.16), else -1.
+
+    Every period k with k % ``rec_every`` == 0 (``rec_every`` > 0) also writes the rest of its
+    measurement, what the recorded state messages carry, to the next row of ``rec_out``
+    (columns ``record_columns``): the payload's and the ``aerostat`` node's positions,
+    attitudes (their rigid bodies' offsets in y ``payload_body``, ``aerostat_body``, or -1 for
+    a point), velocities and the aerostat's angular velocity in the ground frame; the winches'
+    lengths, reel rates, tensions and powers; the air velocity at both bodies
+    (WindField.velocity at their gust stations); the CP error; which winches failed.
 
     Returns (y, l0, periods done, why it stopped): before a period that needs Python
     (LOOP_REMESH: a re-mesh is due; LOOP_REFUSED: a winch would refuse a command; neither
@@ -830,6 +911,7 @@ def _closed_loop(pt, y0, l0_start, lower, top_segs, total, target, rate, last_co
     Rp = np.empty((3, 3))
     done = 0
     code = LOOP_DONE
+    nrec = 0
     for j in range(n):
         t_sim = (k0 + j) * period
         if _needs_remesh(l0, tether_segments, failed, remesh_lo, remesh_hi):
@@ -896,6 +978,11 @@ def _closed_loop(pt, y0, l0_start, lower, top_segs, total, target, rate, last_co
             e_zenith += dc * basis[0, c]
             e_azimuth += dc * basis[1, c]
             e_out += dc * basis[2, c]
+        if rec_every > 0 and (k0 + j) % rec_every == 0:
+            _record_row(p, y, w, rec_out[nrec], t_sim, payload, aerostat, payload_body,
+                        aerostat_body, total, rate, lower, failed, e_zenith, e_azimuth, e_out,
+                        Rp)
+            nrec += 1
         stats[0] = max(stats[0], math.hypot(e_zenith, e_azimuth))
         stats[1] = max(stats[1], abs(e_out))
         for i in range(nt):

@@ -60,24 +60,43 @@ class Progress:
             sys.stderr.flush()
 
 
-def record_compiled(writer, records, n_tethers: int, control: bool) -> None:
-    """What ``simulate`` records each period that ``CompiledLoop.run`` stepped (records: its
-    periods' times, law points, their velocities and commands): the clock and every tether's
-    top state (``msgs.control_rate_messages``), then (closed loop) every tether's length
-    command. A log in memory that keeps none of these topics only counts them."""
-    times, tops, vels, cmds = records
-    cmd_topics = [msgs.length_cmd_topic(i)[0] for i in range(n_tethers)]
-    top_topics = [msgs.top_state_topic(i)[0] for i in range(n_tethers)]
-    if isinstance(writer, MemoryLog) and writer.topics.isdisjoint(
-            [msgs.CLOCK[0], *cmd_topics, *top_topics]):
-        writer.count += len(times) * (1 + n_tethers * (2 if control else 1))
-        return
+def record_compiled(writer, records, model, control: bool, k0: int, record_every: int,
+                    unmarked_every: int = 0) -> None:
+    """What ``simulate`` records each period k0, k0 + 1, ... that ``CompiledLoop.run`` stepped
+    (records: its periods' times, law points, their velocities, commands and state rows), in
+    the order the Python period writes it: the clock and every tether's top state
+    (``msgs.control_rate_messages``), at the recording rate the state messages
+    (``msgs.state_messages``, from the rows), then (closed loop) every tether's length command.
+    A log in memory only counts the messages of topics it does not keep, the markers of every
+    ``unmarked_every``-th period too (the periods stepped here when it keeps them)."""
+    times, tops, vels, cmds, rows = records
+    nt = model.n_tethers
+    cmd_topics = [msgs.length_cmd_topic(i)[0] for i in range(nt)]
+    top_topics = [msgs.top_state_topic(i)[0] for i in range(nt)]
+    per_period = 1 + nt * (2 if control else 1)
+    fast = isinstance(writer, MemoryLog) and writer.topics.isdisjoint(
+        [msgs.CLOCK[0], *cmd_topics, *top_topics])
+    if fast:
+        writer.count += len(times) * per_period
+    if unmarked_every:
+        writer.count += len(range(-k0 % unmarked_every, len(times), unmarked_every))
+    cols = kernel_mod.record_columns(nt)
+    names = msgs.tether_names(nt)
+    r = 0
     for j, t in enumerate(times.tolist()):
         ns = msgs.to_ns(t)
-        point = SimpleNamespace(t=t, top_positions=tops[j], top_velocities=vels[j])
-        for topic, _type, m in msgs.control_rate_messages(point):
-            writer.write(topic, ns, m)
-        for i in range(n_tethers if control else 0):
+        if not fast:
+            point = SimpleNamespace(t=t, top_positions=tops[j], top_velocities=vels[j])
+            for topic, _type, m in msgs.control_rate_messages(point):
+                writer.write(topic, ns, m)
+        if record_every and (k0 + j) % record_every == 0:
+            row = rows[r]
+            r += 1
+            meas = SimpleNamespace(t=t, **{k: row[c] for k, c in cols.items() if k != "t"})
+            meas.failed = meas.failed > 0.5
+            for topic, _type, m in msgs.state_messages(meas, names):
+                writer.write(topic, ns, m)
+        for i in range(nt if control and not fast else 0):
             writer.write(cmd_topics[i], ns, msgs.float64(float(cmds[j, i])))
 
 
@@ -170,9 +189,14 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
             if loop == "compiled" else None)
     slow = set()  # periods the compiled loop handed back (a re-mesh, a refused command)
 
+    # the compiled loop records the state messages itself, not the markers and diagnostics
+    markers = writer is not None and not (isinstance(writer, MemoryLog)
+                                          and msgs.MARKERS[0] not in writer.topics)
+    state_every = emitter.record_every if writer is not None else 0
+
     def recorded(k):  # a period whose measurement is recorded or acted on here, not compiled
-        return (k == 0 or k >= n_periods or k in slow or k % emitter.record_every == 0
-                or k % emitter.marker_every == 0
+        return (k == 0 or k >= n_periods or k in slow
+                or (markers and k % emitter.marker_every == 0)
                 or (writer is not None and k % emitter.diag_every == 0)
                 or (sim.cut is not None and not sim.data.winch.failed[sim.cut[0]]
                     and k * period >= sim.cut[1] - 1e-9))
@@ -184,9 +208,10 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
                 end = k + 1
                 while not recorded(end):
                     end += 1
-                done, why, records = fast.run(k, end - k, stats)
+                done, why, records = fast.run(k, end - k, stats, state_every)
                 if writer is not None:
-                    record_compiled(writer, records, model.n_tethers, bool(controllers))
+                    record_compiled(writer, records, model, bool(controllers), k, state_every,
+                                    0 if markers else emitter.marker_every)
                 k += done
                 if why == kernel_mod.LOOP_DIVERGED:
                     raise diverged((k - 1) * period)
