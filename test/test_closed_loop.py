@@ -228,3 +228,22 @@ def test_why_not():
     assert "numpy" in why(Simulation(model, eq, kernel="numpy"), cs, True)
     assert why(Simulation(model, eq, kernel="numba"), [], True) is None  # the open loop
     assert "re-points" in why(Simulation(model, eq, kernel="numba"), cs, False)
+
+
+def test_rows_in_bulk_are_the_messages_series():
+    """A log in memory that takes the compiled spans' state rows in bulk (RunSeries.add_rows,
+    as sweeps and validate summarise) holds the series the state messages give, to the bit,
+    and the same failure time (tether 2 cut at 3.015 s)."""
+    scn = scenario_mod.load("triple_sphere").with_overrides(**TURBULENT, **{
+        "events.cut_tether": 2, "events.cut_time": 3.015, "events.cut_end": "winch"})
+    got = {}
+    for bulk in (False, True):
+        series = RunSeries("<memory>")
+        log = MemoryLog(TOPICS, series.add, series.add_rows if bulk else None)
+        res = simulate(scn, 5.0, control=True, out=log, seed=3, progress=False)
+        got[bulk] = (res, series.finish({}))
+    (ra, a), (rb, b) = got[False], got[True]
+    assert set(a["data"]) == set(b["data"]) and a["failures"] == b["failures"] == {1: pytest.approx(3.04)}
+    for key in a["data"]:
+        assert np.array_equal(a["data"][key], b["data"][key]), key
+    assert ra["messages"] == rb["messages"]

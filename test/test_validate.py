@@ -41,3 +41,24 @@ def test_the_six_tether_comparison_refuses_bad_arguments_before_any_run(seeds, d
     with pytest.raises(UsageError, match="--seeds must be >= 1 and --duration >= 150 s"):
         main_compare(seeds, duration, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_a_stopped_validation_resumes_from_its_folder(tmp_path, monkeypatch):
+    """validate's turbulent runs are kept in OUT/runs as they finish: the same jobs on the same
+    folder take every result from there and start no Dask cluster (a stopped `lar-sim validate
+    --out OUT` loses no finished run)."""
+    from lar_sim.tools import engine
+    from lar_sim.tools.validate import run_cache, run_jobs
+
+    jobs = [(60.0, (4.0, 1.0, 1.0), seed, True, 1.0, None) for seed in (1, 2)]
+    first = run_jobs(jobs, "first", workers=1, progress=False, runs=None, cache=run_cache(tmp_path))
+    assert len(list((tmp_path / "runs").glob("*.json"))) == 2
+
+    def no_cluster(*args, **kw):
+        raise AssertionError("a cached run was computed again")
+
+    monkeypatch.setattr(engine, "_client", no_cluster)
+    again = run_jobs(jobs, "again", workers=1, progress=False, runs=None, cache=run_cache(tmp_path))
+    same = lambda r: json.dumps({k: v for k, v in r.items() if k not in engine.TIMING_KEYS},  # noqa: E731
+                                sort_keys=True, default=float)  # (NaN before the gain ramp)
+    assert [same(r) for r in first] == [same(r) for r in again]

@@ -109,10 +109,14 @@ class MemoryLog:
     message of ``topics`` to ``on_message(topic, type_name, log_time_ns, message)`` as
     ``read_messages`` yields it from the file LogWriter writes (the same log time; the message
     read through attributes; a topic's messages in log-time order), without encoding anything.
-    ``count`` messages were given to it, as LogWriter's ``count``."""
+    ``count`` messages were given to it, as LogWriter's ``count``.
 
-    def __init__(self, topics, on_message):
-        self.topics, self.on_message = set(topics), on_message
+    ``on_rows(t_ns, fields)``, when given, takes the state messages of a compiled span in bulk
+    instead (``tools.run.record_compiled``): their stamps [ns] and the measurement's fields
+    (name -> array, one row per message time), the values those messages would carry."""
+
+    def __init__(self, topics, on_message, on_rows=None):
+        self.topics, self.on_message, self.on_rows = set(topics), on_message, on_rows
         self.types: dict[str, str] = {}
         self.metadata: dict[str, dict] = {}
         self.count = 0

@@ -268,6 +268,11 @@ def winch_names(names: list[str], failed) -> list[str]:
     return [n + FAILED_SUFFIX if f else n for n, f in zip(names, failed)]
 
 
+# what state_messages returns, in its order
+STATE_RECORDED = (PAYLOAD_POSE, AEROSTAT_POSE, PAYLOAD_TWIST, AEROSTAT_TWIST, WINCH_STATE,
+                  WINCH_POWER, WIND_PAYLOAD, WIND_AEROSTAT, CP_ERROR)
+
+
 def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:
     """(topic, type, message) at the recording rate (markers and diagnostics apart)."""
     t = meas.t

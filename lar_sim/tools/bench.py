@@ -129,8 +129,10 @@ def _closed_loop_rtfs(scn, duration: float, folder: str) -> dict:
     """Real-time factor of one turbulent closed-loop ``simulate`` per pipeline: the numpy
     reference stepped period by period in Python (the pipeline before issue 10), the kernel so
     stepped, the kernel with the compiled closed loop (simulation.closed_loop), each writing its
-    MCAP log; and the compiled one with its log kept in memory (as sweeps run)."""
+    MCAP log; and the compiled one with its log kept in memory and summarised, as sweeps and
+    validate run (``report.summarize_memory_run``'s series, summary included)."""
     from lar_sim.io.mcap_log import MemoryLog
+    from lar_sim.tools.report import TOPICS, RunSeries, summarize_run
     from lar_sim.tools.run import simulate
 
     out = {}
@@ -138,9 +140,13 @@ def _closed_loop_rtfs(scn, duration: float, folder: str) -> dict:
     try:
         for label, rhs, loop, logged in PIPELINES:
             os.environ["LAR_SIM_KERNEL"] = rhs
-            log = os.path.join(folder, f"{label}.mcap") if logged else MemoryLog([], lambda *a: None)
+            series = RunSeries("<memory>")
+            log = (os.path.join(folder, f"{label}.mcap") if logged
+                   else MemoryLog(TOPICS, series.add, series.add_rows))
             t0 = time.perf_counter()
             r = simulate(scn, duration, control=True, out=log, seed=1, progress=False, loop=loop)
+            if not logged:
+                summarize_run(series.finish({}))
             out[label] = duration / (time.perf_counter() - t0 - r["statics_seconds"])
     finally:
         if saved is None:

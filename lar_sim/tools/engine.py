@@ -48,21 +48,46 @@ class Run:
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
+# per worker process: a scenario's values (JSON) -> its statics answer. The equilibrium does
+# not depend on the seed or on open or closed loop, so a validation's 20 runs of one pointing
+# solve it once per worker, not 20 times (about 2 s each for the sphere).
+_EQUILIBRIA: dict = {}
+
+
+def equilibrium_of(scn: Scenario):
+    """The statics answer of ``scn`` (statics.equilibrium), solved once per process; a copy,
+    so no run can change another's start."""
+    import copy
+
+    key = json.dumps(to_dict(scn), sort_keys=True, default=str)
+    if key not in _EQUILIBRIA:
+        from lar_sim import statics
+        from lar_sim.physics.geometry import check_pointing
+        from lar_sim.physics.model import build
+
+        p = scn.pointing
+        check_pointing(p.zenith_deg, p.azimuth_deg, p.max_zenith_deg)  # as simulate names it
+        _EQUILIBRIA[key] = statics.equilibrium(build(scn))
+    return copy.deepcopy(_EQUILIBRIA[key])
+
+
 def run_one(run: Run, log: str | None = None) -> dict:
     """The summary of one run: ``simulate``'s figures updated with the report's figures of its
     log (CP errors of the 50 Hz samples, after the gain ramp too, tensions, peak winch power,
     gust response), the log kept in memory (``report.summarize_memory_run``: the same figures
     as from the MCAP file, without writing one) unless ``log`` asks for the MCAP file there;
-    ``wall_seconds`` its wall time."""
+    ``wall_seconds`` its wall time. The statics is solved once per scenario and process
+    (:func:`equilibrium_of`)."""
     from lar_sim.tools.report import load_run, summarize_memory_run, summarize_run
     from lar_sim.tools.run import simulate
 
     t0 = time.perf_counter()
+    eq = equilibrium_of(run.scenario)
     if log is None:
-        res, s = summarize_memory_run(run.scenario, run.duration, run.control, run.seed)
+        res, s = summarize_memory_run(run.scenario, run.duration, run.control, run.seed, eq)
     else:
         res = simulate(run.scenario, run.duration, control=run.control, out=log, seed=run.seed,
-                       progress=False)
+                       progress=False, start=eq)
         s = summarize_run(load_run(log))
     res.update({k: v for k, v in s.items()
                 if k.startswith(("max_error", "response_per", "winch_power", "tension_", "aerostat_",

@@ -96,6 +96,27 @@ class RunSeries:
         else:
             rows[topic].append((t, m.vector.x, m.vector.y, m.vector.z))
 
+    def add_rows(self, t_ns, f: dict) -> None:
+        """The state messages of many periods at once (``MemoryLog``'s ``on_rows``): stamps
+        ``t_ns`` and the fields they carry, each a (n, k) array; the rows ``add`` would make of
+        those messages, with the same floats."""
+        rows = self.rows
+        t = t_ns * 1e-9  # message_time of a header stamp
+        for topic, cols in (("/lar/cp_error", ("cp_error",)),
+                            ("/lar/winches/state", ("lengths", "reel_rates", "winch_tensions")),
+                            ("/lar/aerostat/pose", ("aerostat_position", "aerostat_attitude")),
+                            ("/lar/payload/pose", ("payload_position", "payload_attitude")),
+                            ("/lar/wind/payload", ("wind_payload",))):
+            if topic in rows:
+                rows[topic].extend(np.column_stack([t, *(f[c] for c in cols)]).tolist())
+        if "/lar/winches/power" in rows:  # no header: its log time
+            rows["/lar/winches/power"].extend(
+                np.column_stack([np.maximum(t_ns, 1) * 1e-9, f["winch_power"]]).tolist())
+        failed = f["failed"] > 0.5
+        for i in np.flatnonzero(failed.any(axis=0)):
+            if int(i) not in self.failures:
+                self.failures[int(i)] = float(t[np.argmax(failed[:, i])])
+
     def finish(self, meta: dict) -> dict:
         path, rows = self.path, self.rows
         missing = [k for k in REQUIRED if not rows[k]]
@@ -125,15 +146,18 @@ def load_run(path) -> dict:
     return series.finish(meta)
 
 
-def summarize_memory_run(scn, duration: float, control: bool, seed: int) -> tuple[dict, dict]:
+def summarize_memory_run(scn, duration: float, control: bool, seed: int,
+                         start=None) -> tuple[dict, dict]:
     """``simulate``'s result and the summary of its log, the log kept in memory (a MemoryLog:
-    nothing encoded or written): the same figures as ``summarize_run(load_run(log))``."""
+    nothing encoded or written): the same figures as ``summarize_run(load_run(log))``.
+    ``start``: the statics answer when the caller has it (else solved here)."""
     from lar_sim.io.mcap_log import MemoryLog
     from lar_sim.tools.run import simulate
 
     series = RunSeries("<a log in memory>")
-    log = MemoryLog(TOPICS, series.add)
-    res = simulate(scn, duration, control=control, out=log, seed=seed, progress=False)
+    log = MemoryLog(TOPICS, series.add, series.add_rows)
+    res = simulate(scn, duration, control=control, out=log, seed=seed, progress=False,
+                   start=start)
     return res, summarize_run(series.finish(dict(log.metadata.get("lar_sim", {}))))
 
 

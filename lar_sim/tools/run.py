@@ -82,6 +82,11 @@ def record_compiled(writer, records, model, control: bool, k0: int, record_every
         writer.count += len(range(-k0 % unmarked_every, len(times), unmarked_every))
     cols = kernel_mod.record_columns(nt)
     names = msgs.tether_names(nt)
+    bulk = isinstance(writer, MemoryLog) and writer.on_rows is not None
+    if bulk and len(rows):
+        writer.count += len(rows) * len(msgs.STATE_RECORDED)
+        writer.on_rows(np.rint(rows[:, 0] * 1e9).astype(np.int64),
+                       {k: rows[:, c] for k, c in cols.items() if k != "t"})
     r = 0
     for j, t in enumerate(times.tolist()):
         ns = msgs.to_ns(t)
@@ -89,7 +94,7 @@ def record_compiled(writer, records, model, control: bool, k0: int, record_every
             point = SimpleNamespace(t=t, top_positions=tops[j], top_velocities=vels[j])
             for topic, _type, m in msgs.control_rate_messages(point):
                 writer.write(topic, ns, m)
-        if record_every and (k0 + j) % record_every == 0:
+        if record_every and not bulk and (k0 + j) % record_every == 0:
             row = rows[r]
             r += 1
             meas = SimpleNamespace(t=t, **{k: row[c] for k, c in cols.items() if k != "t"})

@@ -89,16 +89,18 @@ def turbulent_case(zenith=60.0, gains=(4.0, 1.0, 1.0), turbulence: dict | None =
         "controller.kd": gains[0], "controller.kp": gains[1], "controller.ki": gains[2]})
 
 
-def run_jobs(jobs: list, label: str, workers: int, progress: bool, runs: list | None) -> list:
+def run_jobs(jobs: list, label: str, workers: int, progress: bool, runs: list | None,
+             cache=None) -> list:
     """Every turbulent run of ``jobs`` ((zenith, gains, seed, control, duration, turbulence[,
     system]), see ``turbulent_case``) through the run engine (``tools.engine``: Dask, ``workers``
     local processes), with a progress bar; each summary gets its zenith and system, and goes to
-    ``runs`` too when given."""
+    ``runs`` too when given. With a ``cache`` folder every finished run is kept there and a run
+    found there is not run again (a stopped validation resumes)."""
     from lar_sim.tools.engine import Run, execute_all
 
     plan = [Run(turbulent_case(za, gains, turbulence, *system), seed, control, duration)
             for za, gains, seed, control, duration, turbulence, *system in jobs]
-    results = execute_all(plan, workers=workers, progress=progress, label=label)
+    results = execute_all(plan, workers=workers, progress=progress, label=label, cache=cache)
     for job, r in zip(jobs, results):
         r.update({"zenith": job[0], "system": job[6] if len(job) > 6 else "triple_sphere"})
     if runs is not None:
@@ -108,8 +110,9 @@ def run_jobs(jobs: list, label: str, workers: int, progress: bool, runs: list | 
 
 def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, workers: int = 2,
              progress: bool = True, runs: list | None = None,
-             turbulence: dict | None = None, zeniths=None) -> list[Row]:
-    """The reproduction rows; ``runs`` (a list) receives every turbulent run's summary;
+             turbulence: dict | None = None, zeniths=None, cache=None) -> list[Row]:
+    """The reproduction rows; ``runs`` (a list) receives every turbulent run's summary
+    (``cache``: see ``run_jobs``);
     ``turbulence`` overrides wind.turbulence keys in every turbulent run; ``zeniths`` keeps only
     the turbulent cases at those zenith angles (60 and/or 0; default both, quick: 60)."""
     _check_zeniths(zeniths or ())
@@ -152,7 +155,7 @@ def validate(quick: bool = False, seeds: int = 10, duration: float = 300.0, work
     if zeniths:
         cases = [(za, g) for za, g in THESIS_GAINS if za in zeniths]
     jobs = [(za, g, s, c, dur, turbulence) for za, g in cases for s in range(1, n + 1) for c in (True, False)]
-    results = run_jobs(jobs, "validate (turbulent runs)", workers, progress, runs)
+    results = run_jobs(jobs, "validate (turbulent runs)", workers, progress, runs, cache)
     ctrl = [r for r in results if r["control"] and r["zenith"] == 60.0]
     unc = [r for r in results if not r["control"] and r["zenith"] == 60.0]
     key_in = "max_error_in_focal_plane_after_ramp" if not quick else "max_error_in_focal_plane"
@@ -207,7 +210,7 @@ SYSTEMS = ("triple_sphere", "six_redundant")
 
 
 def compare_systems(seeds: int = 10, duration: float = 300.0, workers: int = 2,
-                    progress: bool = True, runs: list | None = None) -> list[Row]:
+                    progress: bool = True, runs: list | None = None, cache=None) -> list[Row]:
     """Section 4.2.9 / Table 4.4: the six- and the three-tether system in turbulence, with the
     same gains (the thesis': zenith 0 k_d 2 k_p 5 k_i 5, zenith 60 k_d 4 k_p 1 k_i 1) and the same
     seeds, open and controlled; max CP errors after the gain ramp (the same window open and
@@ -215,7 +218,7 @@ def compare_systems(seeds: int = 10, duration: float = 300.0, workers: int = 2,
     six stiffer than three (its median error, in plane + out, below the three-tether one)."""
     jobs = [(za, g, seed, c, duration, None, system) for za, g in THESIS_GAINS
             for seed in range(1, seeds + 1) for c in (True, False) for system in SYSTEMS]
-    results = run_jobs(jobs, "validate --six (turbulent runs)", workers, progress, runs)
+    results = run_jobs(jobs, "validate --six (turbulent runs)", workers, progress, runs, cache)
     med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
     keys = ("max_error_in_focal_plane_after_ramp", "max_error_out_of_focal_plane_after_ramp")
     rows = []
@@ -309,11 +312,19 @@ def comparison_args(seeds: int, duration: float, out, system: str = "triple_sphe
     return check_output_dir(out)
 
 
+def run_cache(out):
+    """Where a validation with output folder ``out`` keeps its finished runs (``out/runs``), so
+    that the same command on the same folder resumes; None without a folder."""
+    from pathlib import Path
+
+    return None if out is None else Path(out) / "runs"
+
+
 def main_compare(seeds: int, duration: float, out=None) -> int:
     """``lar-sim validate --six``: the table of compare_systems, its runs and plot in ``out``."""
     out = comparison_args(seeds, duration, out)
     runs: list = []
-    table = print_table(compare_systems(seeds, duration, runs=runs))
+    table = print_table(compare_systems(seeds, duration, runs=runs, cache=run_cache(out)))
     print(table)
     if out is not None:
         write_outputs(out, table, runs, ("compare_systems.txt", "compare_runs.json"),
@@ -392,7 +403,7 @@ def main_validate(quick: bool, seeds: int, duration: float, out=None,
         turbulence["exceedance_probability"] = exceedance_probability
     runs: list = []
     rows = validate(quick=quick, seeds=seeds, duration=duration, runs=runs, turbulence=turbulence,
-                    zeniths=zeniths)
+                    zeniths=zeniths, cache=run_cache(out))
     table = print_table(rows)
     if turbulence:
         table = (f"turbulence {turbulence} (a sensitivity run: the bands are for the configured "

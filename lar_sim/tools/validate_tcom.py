@@ -26,7 +26,7 @@ from lar_sim.physics.model import build
 from lar_sim.physics.rotations import matrix_from_quat, zyx_from_matrix
 from lar_sim.statics.streamlined import eq_5_10
 from lar_sim.tools.validate import (THESIS_GAINS, Row, comparison_args, plot_side_by_side,
-                                    print_table, run_jobs, write_outputs)
+                                    print_table, run_cache, run_jobs, write_outputs)
 
 TCOM = "triple_tcom71m"
 TCOM_GAINS = (6.0, 30.0, 3.0)  # Section 5.5: (k_d, k_p, k_i) for every case
@@ -86,16 +86,18 @@ def plot_coefficients(path) -> None:
 
 
 def compare_aerostats(seeds: int = 10, duration: float = 300.0, workers: int = 2,
-                      progress: bool = True, runs: list | None = None) -> list[Row]:
+                      progress: bool = True, runs: list | None = None,
+                      cache=None) -> list[Row]:
     """Table 5.7 and Section 5.5's figures: the TCOM 71M (gains 6/30/3) and the sphere (its
-    Section 4.2.9 gains) on the same seeds, open and controlled, at 0/0 and 60/0."""
+    Section 4.2.9 gains) on the same seeds, open and controlled, at 0/0 and 60/0 (``cache``: see
+    ``validate.run_jobs``)."""
     sphere_gains = dict(THESIS_GAINS)
     jobs = [(za, g, seed, c, duration, None, system) for za in sorted(TABLE_5_7)
             for system, g in ((TCOM, TCOM_GAINS), ("triple_sphere", sphere_gains[za]))
             for seed in range(1, seeds + 1) for c in (True, False)]
     jobs += [(za, sphere_gains[za], seed, True, duration, None, SHEDDING)
              for za in sorted(TABLE_5_7) for seed in range(1, seeds + 1)]
-    results = run_jobs(jobs, "validate --tcom (turbulent runs)", workers, progress, runs)
+    results = run_jobs(jobs, "validate --tcom (turbulent runs)", workers, progress, runs, cache)
     med = lambda rs, k: float(np.nanmedian([r[k] for r in rs]))  # noqa: E731
     pick = lambda za, c, s: [r for r in results if r["zenith"] == za and r["control"] == c  # noqa: E731
                              and r["system"] == s]
@@ -165,7 +167,7 @@ def main_tcom(seeds: int, duration: float, out=None) -> int:
     coefficients and the TCOM-vs-sphere errors in ``out``. Exit 1 if a row is outside its band."""
     out = comparison_args(seeds, duration, out, TCOM)
     runs: list = []
-    rows = pitch_rows() + compare_aerostats(seeds, duration, runs=runs)
+    rows = pitch_rows() + compare_aerostats(seeds, duration, runs=runs, cache=run_cache(out))
     table = print_table(rows)
     print(table)
     if out is not None:
