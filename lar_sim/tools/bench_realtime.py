@@ -1,8 +1,9 @@
 """``lar-sim bench-realtime``: deadline misses of the real-time simulator over a long run.
 
 Starts the bring-up graph with the real-time clock (simulator, controllers on their own timers,
-statics server; no recorder), listens to /diagnostics for the simulator's real-time factor and
-deadline-miss count, and to /lar/payload/pose for the publish rate, then stops every process.
+statics server and, unless told not to, the recorder writing an MCAP log), listens to
+/diagnostics for the simulator's real-time factor and deadline-miss count, and to
+/lar/payload/pose for the publish rate, then stops every process and counts what the log holds.
 A benchmark, not a test: the machine is shared, so the figures are what this run saw.
 """
 
@@ -18,7 +19,12 @@ from lar_sim import scenario as scenario_mod
 from lar_sim.tools.bringup import plan, stop_all
 
 
-def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0) -> dict:
+def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0, record: bool = True,
+                   out=None) -> dict:
+    """The figures of one real-time run of ``minutes`` wall minutes; with ``record`` the
+    recorder writes the log to ``out`` (default: a temporary file, removed afterwards)."""
+    import tempfile
+
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
@@ -28,8 +34,17 @@ def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0) -> di
     duration = minutes * 60.0
     env = dict(os.environ)
     env["PYTHONPATH"] = str(Path(__file__).resolve().parent.parent) + os.pathsep + env.get("PYTHONPATH", "")
+    tmp = None
+    if record and out is None:
+        tmp = tempfile.TemporaryDirectory(prefix="lar_bench_realtime_")
+        out = Path(tmp.name) / "bench_realtime.mcap"
+    elif record:
+        from lar_sim.io.outputs import check_output_file
+
+        out = check_output_file(out, what="--out")  # named here, not by the recorder's process
     children = []
-    for name, cmd in plan(path, scn.n_tethers, "realtime", duration + 30.0, None):
+    for name, cmd in plan(path, scn.n_tethers, "realtime", duration + 30.0,
+                          out if record else None):
         children.append((name, subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
                                                 stderr=subprocess.DEVNULL)))
     rclpy.init()
@@ -62,7 +77,24 @@ def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0) -> di
         stop_all(children)
     misses = int(last.get("deadline_misses", 0)) - int(start.get("deadline_misses", 0) or 0)
     sim_t = float(last.get("sim_time", 0.0)) - float(start.get("sim_time", 0.0) or 0.0)
-    return {"wall_seconds": wall, "sim_seconds": sim_t, "deadline_misses": misses,
-            "periods": int(round(sim_t / scn.controller.period)),
-            "real_time_factor": sim_t / wall if wall > 0 else 0.0,
-            "publish_rate_hz": (len(poses) - 1) / wall if len(poses) > 1 else 0.0}
+    res = {"wall_seconds": wall, "sim_seconds": sim_t, "deadline_misses": misses,
+           "periods": int(round(sim_t / scn.controller.period)),
+           "real_time_factor": sim_t / wall if wall > 0 else 0.0,
+           "publish_rate_hz": (len(poses) - 1) / wall if len(poses) > 1 else 0.0,
+           "recorded_messages": None, "recorded_sim_seconds": None}
+    if record:
+        from lar_sim.io.mcap_log import open_reader
+
+        try:
+            f, reader = open_reader(out)
+            with f:
+                st = reader.get_summary().statistics
+            res["recorded_messages"] = int(st.message_count)
+            res["recorded_sim_seconds"] = (st.message_end_time - st.message_start_time) * 1e-9
+        except Exception as exc:  # what the run left is reported, not raised
+            res["recorded_messages"] = f"the log could not be read ({exc})"
+        if tmp is not None:
+            tmp.cleanup()
+        else:
+            res["log"] = str(out)
+    return res

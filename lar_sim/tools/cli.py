@@ -144,13 +144,16 @@ def cmd_bringup(args) -> int:
 def cmd_bench_realtime(args) -> int:
     from lar_sim.tools.bench_realtime import bench_realtime
 
-    res = bench_realtime(args.scenario, args.minutes)
+    res = bench_realtime(args.scenario, args.minutes, record=not args.no_record, out=args.out)
     if args.json:
         print(json.dumps(res))
     else:
         print(f"real-time run of {args.minutes:g} min: {res['deadline_misses']} deadline misses in "
               f"{res['periods']} control periods, real-time factor {res['real_time_factor']:.3f}, "
               f"state published at {res['publish_rate_hz']:.1f} Hz")
+        if res["recorded_messages"] is not None:
+            print(f"recorder: {res['recorded_messages']} messages over "
+                  f"{res['recorded_sim_seconds']} s" + (f" in {res['log']}" if "log" in res else ""))
     return 0
 
 
@@ -309,6 +312,8 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("bench-realtime", help="deadline misses of the real-time node graph")
     s.add_argument("scenario", nargs="?", default="triple_sphere")
     s.add_argument("--minutes", type=float, default=10.0)
+    s.add_argument("--no-record", action="store_true", help="run without the recorder")
+    s.add_argument("--out", default=None, metavar="MCAP", help="keep the recorder's log there")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=cmd_bench_realtime)
 
