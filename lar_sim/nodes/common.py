@@ -291,7 +291,10 @@ def check_prefixes(value) -> tuple[str, ...]:
 
 class RawTopics:
     """Raw (CDR bytes as published) subscriptions to every topic under ``prefixes`` as it
-    appears, each with a durability that matches its publishers (so latched topics are caught).
+    appears, each with a durability that matches its publishers (so latched topics are caught)
+    and reliable KEEP_ALL history: a recorder that falls behind a burst (a replay at 4x on a
+    loaded machine) works through its backlog instead of losing what a KEEP_LAST queue would
+    overwrite (measured: 2890 of 11260 messages kept with KEEP_LAST 1000 under two busy loops).
 
     ``on_topic(topic, type_name, latched)`` is called once per topic before its first message,
     ``on_message(topic, data)`` per message. A topic whose type is not installed is logged and
@@ -311,7 +314,7 @@ class RawTopics:
             if not infos:
                 continue
             latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
-            qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+            qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
                                          else DurabilityPolicy.VOLATILE))

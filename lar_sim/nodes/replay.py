@@ -103,7 +103,22 @@ class ReplayNode(Node):
                 self.pubs[cid].publish(bytes(data))
             self.get_logger().info(f"replayed {len(msgs)} messages in "
                                    f"{time.perf_counter() - t0:.3f} s")
-        time.sleep(0.5)
+
+    def drain(self, timeout: float) -> bool:
+        """Wait until every subscriber has acknowledged every message (reliable QoS repairs a
+        lost sample from the publisher's history, which ends with this process: a subscriber
+        that lags, such as a recorder on a loaded machine, would otherwise lose the last of
+        them), at most ``timeout`` seconds; whether all were acknowledged."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout
+        for pub in self.pubs.values():
+            left = max(0.0, deadline - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"{pub.topic_name}: not every subscriber acknowledged "
+                                          f"every message within {timeout:g} s")
+                return False
+        return True
 
 
 def main(argv=None):
@@ -119,11 +134,14 @@ def main(argv=None):
     clock.add_argument("--no-clock", action="store_true", help="do not republish the log's /clock")
     clock.add_argument("--clock-anyway", action="store_true",
                        help="republish /clock even where another node publishes it")
+    ap.add_argument("--drain", type=float, default=10.0, metavar="S",
+                    help="after the last message, wait up to S seconds for every subscriber to "
+                    "acknowledge every message")
     ap.add_argument("--discovery-wait", type=float, default=DISCOVERY_WAIT, metavar="S",
                     help="look for another /clock publisher for S seconds before starting")
     try:
         args = ap.parse_args(non_ros_args(argv))
-        for name in ("rate", "wait", "discovery_wait"):
+        for name in ("rate", "wait", "drain", "discovery_wait"):
             v = getattr(args, name)
             if not (math.isfinite(v) and (v > 0 if name == "rate" else v >= 0)):
                 raise LarSimError(f"--{name.replace('_', '-')} must be a finite number "
@@ -142,6 +160,7 @@ def main(argv=None):
     try:
         node.wait_for_subscribers(args.wait)
         node.play(msgs, args.rate)
+        node.drain(args.drain)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
