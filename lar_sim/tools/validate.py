@@ -33,7 +33,7 @@ from lar_sim import statics
 from lar_sim.errors import ScenarioError, UsageError
 from lar_sim.physics.model import build
 from lar_sim.simulation.stability import sampled_modes
-from lar_sim.simulation.stepping import Simulation
+from lar_sim.simulation.stepping import Simulation, diverged
 
 
 @dataclass
@@ -52,14 +52,33 @@ class Row:
 
 
 def open_loop_drift(model, eq, duration):
-    """Max CP error (in the focal plane, out of it) [m] of an open-loop run from ``eq``."""
+    """Max CP error (in the focal plane, out of it) [m] of an open-loop run from ``eq``, over
+    the measurements after each period. The periods after the first run in the compiled loop
+    (``simulation.closed_loop``) where the kernel serves the model, one by one in Python where
+    it does not or hands a period back."""
+    from lar_sim.simulation import kernel
+    from lar_sim.simulation.closed_loop import CompiledLoop
+    from lar_sim.tools.run import RunStats
+
     sim = Simulation(model, eq)
-    e = []
-    for _ in range(int(round(duration / sim.period))):
+    n = int(round(duration / sim.period))
+    stats = RunStats()
+    sim.advance()
+    fast = CompiledLoop.create(sim, [], True)
+    k = 1
+    while k < n:
+        if fast is not None:
+            done, why, _ = fast.run(k, n - k, stats)
+            k += done
+            if why == kernel.LOOP_DIVERGED:
+                raise diverged((k - 1) * sim.period)
+            if why == kernel.LOOP_DONE:
+                continue
+        stats.add(sim.measure())
         sim.advance()
-        e.append(sim.measure().cp_error)
-    e = np.array(e)
-    return float(np.max(np.hypot(e[:, 0], e[:, 1]))), float(np.max(np.abs(e[:, 2])))
+        k += 1
+    stats.add(sim.measure())
+    return stats.max_in_plane, stats.max_out_of_plane
 
 
 THESIS_GAINS = ((60.0, (4.0, 1.0, 1.0)), (0.0, (2.0, 5.0, 5.0)))  # Section 4.2.9: (k_d, k_p, k_i)
