@@ -38,6 +38,11 @@ def control_times(k0: int, n: int, period: float) -> np.ndarray:
     return sec.astype(float) + nsec.astype(float) * 1e-9
 
 
+def multiples(k0: int, n: int, every: int) -> int:
+    """How many of the periods k0 .. k0 + n - 1 are multiples of ``every`` (0: none)."""
+    return len(range(-k0 % every, n, every)) if every else 0
+
+
 class CompiledLoop:
     """Runs spans of a headless closed loop's periods in one compiled call each (see the
     module). Built by :meth:`create` after the run's first period has been stepped in Python
@@ -129,8 +134,7 @@ class CompiledLoop:
                        stats.tension_max, stats.power_max], float)
         tops, vels, cmds = np.empty((n, nt, 3)), np.empty((n, nt, 3)), np.empty((n, nt))
         every = max(0, int(record_every))
-        rows = np.empty((len(range(-k0 % every, n, every)) if every else 0,
-                         self.columns["failed"].stop))
+        rows = np.empty((multiples(k0, n, every), self.columns["failed"].stop))
         for name in ("total", "target", "rate", "last_command_time"):
             setattr(s, name, np.ascontiguousarray(getattr(s, name), float))
         s.holding = np.ascontiguousarray(s.holding, bool)
@@ -158,6 +162,6 @@ class CompiledLoop:
             (stats.max_in_plane, stats.max_out_of_plane, stats.tension_min, stats.tension_max,
              stats.power_max) = (float(v) for v in st)
         times = np.arange(k0, k0 + done) * sim.period
-        kept = len(range(-k0 % every, done, every)) if every else 0
-        return done, int(code), (times, tops[:done], vels[:done], cmds[:done], rows[:kept])
+        return done, int(code), (times, tops[:done], vels[:done], cmds[:done],
+                                 rows[:multiples(k0, done, every)])
 

@@ -792,6 +792,9 @@ def record_columns(n_tethers: int) -> dict:
     for name, n in widths:
         out[name] = slice(at, at + n)
         at += n
+    # the offsets _record_row writes at
+    assert (out["lengths"].start, out["wind_payload"].start, out["failed"].start) == (
+        24, 24 + 4 * n_tethers, 33 + 4 * n_tethers)
     return out
 
 

@@ -24,7 +24,7 @@ from lar_sim.physics.geometry import check_pointing
 from lar_sim.physics.model import build
 from lar_sim.scenario import Scenario
 from lar_sim.simulation import kernel as kernel_mod
-from lar_sim.simulation.closed_loop import CompiledLoop
+from lar_sim.simulation.closed_loop import CompiledLoop, multiples
 from lar_sim.simulation.repointing import Repointing, Schedule, TetherControl, aim, plan
 from lar_sim.simulation.stepping import Measurement, Simulation, diverged
 
@@ -60,8 +60,8 @@ class Progress:
             sys.stderr.flush()
 
 
-def record_compiled(writer, records, model, control: bool, k0: int, record_every: int,
-                    unmarked_every: int = 0) -> None:
+def record_compiled(writer, records, n_tethers: int, control: bool, k0: int,
+                    record_every: int, unmarked_every: int = 0) -> None:
     """What ``simulate`` records each period k0, k0 + 1, ... that ``CompiledLoop.run`` stepped
     (records: its periods' times, law points, their velocities, commands and state rows), in
     the order the Python period writes it: the clock and every tether's top state
@@ -70,7 +70,7 @@ def record_compiled(writer, records, model, control: bool, k0: int, record_every
     A log in memory only counts the messages of topics it does not keep, the markers of every
     ``unmarked_every``-th period too (the periods stepped here when it keeps them)."""
     times, tops, vels, cmds, rows = records
-    nt = model.n_tethers
+    nt = n_tethers
     cmd_topics = [msgs.length_cmd_topic(i)[0] for i in range(nt)]
     top_topics = [msgs.top_state_topic(i)[0] for i in range(nt)]
     per_period = 1 + nt * (2 if control else 1)
@@ -79,7 +79,7 @@ def record_compiled(writer, records, model, control: bool, k0: int, record_every
     if fast:
         writer.count += len(times) * per_period
     if unmarked_every:
-        writer.count += len(range(-k0 % unmarked_every, len(times), unmarked_every))
+        writer.count += multiples(k0, len(times), unmarked_every)
     cols = kernel_mod.record_columns(nt)
     names = msgs.tether_names(nt)
     bulk = isinstance(writer, MemoryLog) and writer.on_rows is not None
@@ -215,8 +215,8 @@ def simulate(scn: Scenario, duration: float, control: bool = True, out=None, see
                     end += 1
                 done, why, records = fast.run(k, end - k, stats, state_every)
                 if writer is not None:
-                    record_compiled(writer, records, model, bool(controllers), k, state_every,
-                                    0 if markers else emitter.marker_every)
+                    record_compiled(writer, records, model.n_tethers, bool(controllers), k,
+                                    state_every, 0 if markers else emitter.marker_every)
                 k += done
                 if why == kernel_mod.LOOP_DIVERGED:
                     raise diverged((k - 1) * period)
