@@ -28,6 +28,7 @@ from mcap.writer import CompressionType, Writer
 
 from lar_sim.errors import LarSimError, LogError, OutputError
 from lar_sim.io import rosmsg
+from lar_sim.io.mcap_writer import ChunkWriter
 from lar_sim.io.outputs import check_output_file, is_mcap
 
 # rosbag2's YAML for a QoS profile (rclcpp enums as integers: history 1 keep_last,
@@ -156,7 +157,7 @@ class LogWriter:
         except OSError as exc:
             raise OutputError(f"cannot write the log '{self.path}' ({_strerror(exc)})") from None
         self._pending = _Pending()
-        self._writer = Writer(self._pending, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = ChunkWriter(self._pending, chunk_size=chunk_size)
         self._writer.start(profile="ros2", library="lar_sim")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
@@ -182,10 +183,22 @@ class LogWriter:
         cid, type_name = self._channels[topic]
         data = msg if isinstance(msg, (bytes, bytearray, memoryview)) else rosmsg.encode(type_name, msg)
         t_ns = log_time(t_ns)
-        self._writer.add_message(channel_id=cid, log_time=t_ns, data=bytes(data),
-                                 publish_time=log_time(publish_ns or t_ns), sequence=0)
+        self._writer.add_message(cid, t_ns, data, log_time(publish_ns or t_ns))
         self.count += 1
-        self._commit(chunk=True)
+        if self._pending.data:  # a chunk was finished
+            self._commit(chunk=True)
+
+    def write_many(self, messages) -> None:
+        """``write`` of each (topic, log time [ns], CDR bytes) in turn, published when logged."""
+        if self.closed:
+            raise LogError(f"the log '{self.path}' is closed: cannot record any more")
+        channels = self._channels
+        self._writer.add_messages([(channels[topic][0], t, data, t, 0) if t > 0 else
+                                   (channels[topic][0], 1, data, 1, 0)
+                                   for topic, t, data in messages])
+        self.count += len(messages)
+        if self._pending.data:
+            self._commit(chunk=True)
 
     def add_metadata(self, name: str, data: dict) -> None:
         self._writer.add_metadata(name, metadata_record(data))
@@ -220,7 +233,7 @@ class LogWriter:
         except OSError as exc:
             self._finish(exc)
         if chunk:
-            self.kept = self.count
+            self.kept = self._writer.chunked
 
     def _finish(self, failure: OSError | None) -> None:
         """Write the summary and footer and close; after a failed write, try once, then refuse."""
