@@ -66,3 +66,59 @@ def test_odd_inputs_give_the_reference_bytes(type_name, msg):
     field and a fixed array of the wrong length: the reference's bytes (or its fallback)."""
     enc = rosmsg.encoder(type_name)
     assert enc(copy.deepcopy(msg)) == enc.reference(copy.deepcopy(msg))
+
+
+class _Capture:
+    """A writer that keeps (topic, log time, CDR bytes) of what it is given."""
+
+    def __init__(self):
+        self.items, self.count = [], 0
+        self.types = {t.name: t.type for t in msgs.state_topics(3) + msgs.control_topics(3)}
+
+    def write(self, topic, t_ns, msg, publish_ns=None):
+        data = msg if isinstance(msg, bytes) else rosmsg.encode(self.types[topic], msg)
+        self.items.append((topic, t_ns, data))
+
+    def write_many(self, messages):
+        for topic, t_ns, data in messages:
+            self.write(topic, t_ns, data)
+
+
+@pytest.mark.parametrize("name,duration,overrides", [
+    ("triple_sphere", 3.0, {"events.cut_tether": 2, "events.cut_time": 1.5}),
+    ("triple_tcom71m", 0.6, {})])
+def test_spans_encoded_at_once_are_the_messages_bytes(monkeypatch, tmp_path, name, duration,
+                                                      overrides):
+    """A compiled span written to MCAP is encoded topic by topic from its columns
+    (``cdr.BulkLayout``): every message has the bytes its dict encodes to, at the same log time,
+    in the same order, for a sphere whose tether 2 is cut (the winch names change) and the
+    TCOM 71M (a rigid aerostat's attitude and angular velocity)."""
+    from lar_sim.tools import run
+
+    original = run._write_encoded
+    compared = []
+
+    def both(writer, records, nt, control, k0, record_every):
+        got, want = _Capture(), _Capture()
+        original(got, records, nt, control, k0, record_every)
+        run.record_compiled(want, records, nt, control, k0, record_every)
+        assert got.items == want.items
+        compared.append(len(got.items))
+        original(writer, records, nt, control, k0, record_every)
+
+    monkeypatch.setattr(run, "_write_encoded", both)
+    scn = scenario.load(name).with_overrides(**{"wind.turbulence.enabled": True, **overrides})
+    simulate(scn, duration, out=tmp_path / "run.mcap", progress=False)
+    assert sum(compared) > 0.5 * duration / scn.controller.period * 7, compared
+
+
+def test_a_layout_refuses_a_leaf_that_is_not_a_fixed_field():
+    """A leaf that is a string, or a sequence whose length would change, is refused."""
+    from lar_sim.io.cdr import BulkLayout, Unsupported
+
+    enc = rosmsg.encoder(msgs.WINCH_STATE[1]).fast
+    m = {"header": msgs.header(1.0), "name": ["a"], "position": [1.0], "velocity": [], "effort": []}
+    layout = BulkLayout(enc, m, [("header", "stamp", "sec"), ("position", 0)])
+    assert layout.encode([np.array([1]), np.array([1.0])]) == [enc(m)]
+    with pytest.raises(Unsupported):
+        BulkLayout(enc, m, [("header", "frame_id")])

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import struct
 
+import numpy as np
+
 _HEADER = b"\x00\x01\x00\x00"  # CDR, little-endian
 _FORMATS = {"bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "uint8": ("B", 1),
             "int8": ("b", 1), "int16": ("h", 2), "uint16": ("H", 2), "int32": ("i", 4),
@@ -229,3 +231,71 @@ class FastEncoder:
             except self.FALLBACK:
                 pass
         return self.reference(msg)
+
+
+_FLOAT_PROBE = -1.2345678901234567e-77
+_INT_PROBE = 0x5A3C1B2D
+_INT_CODES = ("<i4", "<u4", "<i8", "<u8", "<i2", "<u2")
+
+
+def _leaf(d, path):
+    for k in path:
+        d = d[k]
+    return d
+
+
+def _set_leaf(d, path, v) -> None:
+    for k in path[:-1]:
+        d = d[k]
+    d[path[-1]] = v
+
+
+class BulkLayout:
+    """Many messages of one type and one shape (the same strings and sequence lengths) encoded
+    at once: the encoder's bytes of a template message, each numeric leaf of ``paths`` written
+    over them at its byte offset, column by column, with numpy.
+
+    The offsets are found by probing ``encode`` (the generated encoder): each leaf is set in
+    turn to a sentinel and located where the bytes changed, and its original value must be
+    encoded there in the same format. So the layout is the encoder's, not a second one, and a
+    message whose shape would move a leaf is refused (Unsupported)."""
+
+    def __init__(self, encode, template: dict, paths):
+        base = encode(template)
+        self.template = np.frombuffer(base, dtype=np.uint8)
+        self.fields: list[tuple[int, np.dtype]] = []
+        for path in paths:
+            orig = _leaf(template, path)
+            floating = isinstance(orig, float)
+            _set_leaf(template, path, _FLOAT_PROBE if floating else _INT_PROBE)
+            try:
+                probed = encode(template)
+            finally:
+                _set_leaf(template, path, orig)
+            if len(probed) != len(base):
+                raise Unsupported(f"{path}: the leaf moves the layout")
+            changed = np.flatnonzero(np.frombuffer(probed, dtype=np.uint8) != self.template)
+            self.fields.append(self._locate(path, orig, floating, base, probed, changed))
+
+    @staticmethod
+    def _locate(path, orig, floating, base, probed, changed):
+        for code in ("<f8",) if floating else _INT_CODES:
+            dt = np.dtype(code)
+            if changed.size == 0 or changed[-1] - changed[0] >= dt.itemsize:
+                continue
+            sentinel = np.array(_FLOAT_PROBE if floating else _INT_PROBE, dtype=dt).tobytes()
+            start = max(0, changed[-1] - dt.itemsize + 1)
+            at = probed.find(sentinel, start, changed[0] + dt.itemsize)
+            if at >= 0 and base[at:at + dt.itemsize] == np.array(orig, dtype=dt).tobytes():
+                return at, dt
+        raise Unsupported(f"{path}: no fixed-size numeric field found")
+
+    def encode(self, columns) -> list[bytes]:
+        """The messages' bytes: ``columns[j]`` holds leaf j's value in every message."""
+        n = len(columns[0]) if columns else 0
+        out = np.empty((n, self.template.size), dtype=np.uint8)
+        out[:] = self.template
+        for (at, dt), col in zip(self.fields, columns):
+            out[:, at:at + dt.itemsize] = np.ascontiguousarray(col, dtype=dt).view(np.uint8).reshape(n, dt.itemsize)
+        buf, size = out.tobytes(), self.template.size
+        return [buf[i:i + size] for i in range(0, n * size, size)]

@@ -293,3 +293,78 @@ def state_messages(meas, names: list[str]) -> list[tuple[str, str, dict]]:
         (*CP_ERROR, vector3_stamped(t, meas.cp_error)),
     ]
     return out
+
+
+# -- a compiled span's messages as columns (``io.cdr.BulkLayout``): the same messages as the
+# builders above give one by one, each numeric leaf a column with one value per message
+
+_XYZ = ("x", "y", "z")
+_STAMP = (("header", "stamp", "sec"), ("header", "stamp", "nanosec"))
+
+
+def stamp_columns(times) -> list[np.ndarray]:
+    """``stamp`` of each time: seconds and nanoseconds of the time rounded to a nanosecond."""
+    ns = np.rint(np.asarray(times, dtype=float) * 1e9).astype(np.int64)
+    return [ns // 1_000_000_000, ns % 1_000_000_000]
+
+
+def _vector_paths(*prefix) -> list[tuple]:
+    return [(*prefix, a) for a in _XYZ]
+
+
+def _pose_leaves(P, Q) -> tuple[list, list]:
+    """PoseStamped's position and orientation (Q scalar-first, the message x y z w)."""
+    paths = _vector_paths("pose", "position") + [("pose", "orientation", a) for a in "xyzw"]
+    return paths, [P[:, 0], P[:, 1], P[:, 2], Q[:, 1], Q[:, 2], Q[:, 3], Q[:, 0]]
+
+
+def control_rate_columns(times, tops, vels) -> list[tuple[str, str, dict, list, list]]:
+    """``control_rate_messages`` of every period of a span (times, top positions and velocities
+    per period and tether) as (topic, type, template message, leaf paths, columns)."""
+    from types import SimpleNamespace
+
+    first = control_rate_messages(SimpleNamespace(t=float(times[0]), top_positions=tops[0],
+                                                  top_velocities=vels[0]))
+    st = stamp_columns(times)
+    out = [(*first[0][:2], first[0][2], [("clock", "sec"), ("clock", "nanosec")], st)]
+    paths = [*_STAMP, *_vector_paths("pose", "pose", "position"),
+             *_vector_paths("twist", "twist", "linear")]
+    for i, (topic, type_name, m) in enumerate(first[1:]):
+        cols = st + [tops[:, i, c] for c in range(3)] + [vels[:, i, c] for c in range(3)]
+        out.append((topic, type_name, m, paths, cols))
+    return out
+
+
+def state_columns(times, fields: dict, names: list[str]) -> list[tuple[str, str, dict, list, list]]:
+    """``state_messages`` at each of ``times`` (``fields``: name -> one row per time, as the
+    compiled loop's record rows; every row with the same failed winches) as (topic, type,
+    template message, leaf paths, columns), in ``STATE_RECORDED``'s order."""
+    from types import SimpleNamespace
+
+    n = len(names)
+    meas = SimpleNamespace(t=float(times[0]), **{k: v[0] for k, v in fields.items()})
+    meas.failed = np.asarray(meas.failed) > 0.5
+    first = state_messages(meas, names)
+    st = stamp_columns(times)
+    f = fields
+    idx = list(range(n))
+    leaves = [
+        _pose_leaves(f["payload_position"], f["payload_attitude"]),
+        _pose_leaves(f["aerostat_position"], f["aerostat_attitude"]),
+        (_vector_paths("twist", "linear"), [f["payload_velocity"][:, c] for c in range(3)]),
+        (_vector_paths("twist", "linear") + _vector_paths("twist", "angular"),
+         [f["aerostat_velocity"][:, c] for c in range(3)]
+         + [f["aerostat_angular_velocity"][:, c] for c in range(3)]),
+        ([(k, i) for k in ("position", "velocity", "effort") for i in idx],
+         [f[k][:, i] for k in ("lengths", "reel_rates", "winch_tensions") for i in idx]),
+        ([("data", i) for i in idx], [f["winch_power"][:, i] for i in idx]),
+        (_vector_paths("vector"), [f["wind_payload"][:, c] for c in range(3)]),
+        (_vector_paths("vector"), [f["wind_aerostat"][:, c] for c in range(3)]),
+        (_vector_paths("vector"), [f["cp_error"][:, c] for c in range(3)]),
+    ]
+    out = []
+    for (topic, type_name, m), (paths, cols) in zip(first, leaves):
+        stamped = "header" in m
+        out.append((topic, type_name, m, [*_STAMP, *paths] if stamped else paths,
+                    st + cols if stamped else cols))
+    return out

@@ -18,6 +18,8 @@ import numpy as np
 from lar_sim import statics
 from lar_sim.errors import ScenarioError
 from lar_sim.io import messages as msgs
+from lar_sim.io import rosmsg
+from lar_sim.io.cdr import BulkLayout
 from lar_sim.io.driver import StateEmitter, status_list
 from lar_sim.io.mcap_log import LogWriter, MemoryLog, run_metadata
 from lar_sim.physics.geometry import check_pointing
@@ -87,6 +89,9 @@ def record_compiled(writer, records, n_tethers: int, control: bool, k0: int,
         writer.count += len(rows) * len(msgs.STATE_RECORDED)
         writer.on_rows(np.rint(rows[:, 0] * 1e9).astype(np.int64),
                        {k: rows[:, c] for k, c in cols.items() if k != "t"})
+    if isinstance(writer, LogWriter):
+        _write_encoded(writer, records, nt, control, k0, record_every)
+        return
     r = 0
     for j, t in enumerate(times.tolist()):
         ns = msgs.to_ns(t)
@@ -103,6 +108,68 @@ def record_compiled(writer, records, n_tethers: int, control: bool, k0: int,
                 writer.write(topic, ns, m)
         for i in range(nt if control and not fast else 0):
             writer.write(cmd_topics[i], ns, msgs.float64(float(cmds[j, i])))
+
+
+_LAYOUTS: dict[tuple, BulkLayout] = {}
+
+
+def _encoded(topic: str, type_name: str, template: dict, paths, columns, shape=()) -> list[bytes]:
+    """The CDR bytes of a span's messages of one topic, from their columns; one layout per topic
+    and ``shape`` (what else its template depends on: which winches failed)."""
+    key = (topic, type_name, shape)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        layout = _LAYOUTS[key] = BulkLayout(rosmsg.encoder(type_name).fast, template, paths)
+    return layout.encode(columns)
+
+
+def _write_encoded(writer: LogWriter, records, nt: int, control: bool, k0: int,
+                   record_every: int) -> None:
+    """``record_compiled`` into an MCAP: each topic's messages of the span encoded at once
+    (``msgs.control_rate_columns``, ``msgs.state_columns``), then written in the Python
+    period's order."""
+    times, tops, vels, cmds, rows = records
+    n = len(times)
+    if n == 0:
+        return
+    per_period = [(topic, _encoded(topic, tn, m, paths, c))
+                  for topic, tn, m, paths, c in msgs.control_rate_columns(times, tops, vels)]
+    states: list[tuple[str, list]] = []
+    recorded = [j for j in range(n) if record_every and (k0 + j) % record_every == 0]
+    if recorded:
+        cols = kernel_mod.record_columns(nt)
+        names = msgs.tether_names(nt)
+        failed = rows[:, cols["failed"]] > 0.5
+        states = [(topic, []) for topic, _ in msgs.STATE_RECORDED]
+        start = 0
+        while start < len(recorded):  # runs of rows with the same failed winches
+            stop = start + 1
+            while stop < len(recorded) and (failed[stop] == failed[start]).all():
+                stop += 1
+            part = rows[start:stop]
+            fields = {k: part[:, c] for k, c in cols.items() if k != "t"}
+            shape = tuple(failed[start])
+            for (_, out), (topic, tn, m, paths, c) in zip(
+                    states, msgs.state_columns(times[recorded[start:stop]], fields, names)):
+                out += _encoded(topic, tn, m, paths, c, shape)
+            start = stop
+    commands = []
+    if control:
+        for i in range(nt):
+            topic = msgs.length_cmd_topic(i)[0]
+            commands.append((topic, _encoded(topic, msgs.FLOAT64, msgs.float64(0.0), [("data",)],
+                                             [cmds[:, i]])))
+    ns = np.rint(times * 1e9).astype(np.int64).tolist()
+    out = []
+    r = 0
+    for j in range(n):
+        t_ns = ns[j]
+        out += [(topic, t_ns, data[j]) for topic, data in per_period]
+        if recorded and r < len(recorded) and recorded[r] == j:
+            out += [(topic, t_ns, data[r]) for topic, data in states]
+            r += 1
+        out += [(topic, t_ns, data[j]) for topic, data in commands]
+    writer.write_many(out)
 
 
 def record_topics(writer: LogWriter, n_tethers: int) -> None:
