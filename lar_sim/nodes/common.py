@@ -170,10 +170,18 @@ def check_domain_env() -> None:
         raise UsageError(f"ROS_DOMAIN_ID must be an integer 0..232, got {dom!r}")
 
 
+# rmw_fastrtps publishes synchronously by default: a publish returns once the sample is on the
+# wire to every reader, 290 us a message for the simulator node (657 us with the recorder
+# subscribed), which is most of its 10 ms period (docs/speed.md). Asynchronous publication
+# hands the sample to Fast DDS's sending thread. A user's own setting of the variable is kept.
+PUBLICATION_MODE = "RMW_FASTRTPS_PUBLICATION_MODE"
+
+
 def start_node(argv, prog: str, description: str, make_node, check_args: bool = True,
                **init_options):
     """A node main's start-up: --help (unless the main parsed its own arguments already:
-    ``check_args=False``), rclpy.init, the node. A bad ROS argument or parameter raises
+    ``check_args=False``), asynchronous publication unless the environment chose
+    (``PUBLICATION_MODE``), rclpy.init, the node. A bad ROS argument or parameter raises
     LarSimError (the main reports it with :func:`refuse`), rclpy shut down again."""
     import rclpy
     from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -181,6 +189,7 @@ def start_node(argv, prog: str, description: str, make_node, check_args: bool = 
     if check_args:
         check_help(argv, prog, description)
     check_domain_env()
+    os.environ.setdefault(PUBLICATION_MODE, "ASYNCHRONOUS")
     try:
         rclpy.init(args=argv, **init_options)
     except rclpy_implementation.RCLError as exc:  # e.g. ROS_DOMAIN_ID not a number
