@@ -143,9 +143,9 @@ def _mutation_test(examples: int):
         given(case=mutated_scenario())(mutated_run_or_refused))
 
 
-# 100 mutated scenarios in the suite (each a statics solve and a simulate: about a second),
-# 300 in make test-long
-test_mutated_scenarios_are_run_or_refused = _mutation_test(100)
+# 30 mutated scenarios in the suite (each a statics solve and a simulate: about a second, and
+# the suite has to stay under 15 minutes), 300 in make test-long
+test_mutated_scenarios_are_run_or_refused = _mutation_test(30)
 test_300_mutated_scenarios_are_run_or_refused = pytest.mark.long(_mutation_test(300))
 
 

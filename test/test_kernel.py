@@ -95,8 +95,10 @@ def test_one_right_hand_side_matches_the_reference(case):
         assert np.max(np.abs(got[b] - ref[b])) <= 1e-12 * scale
 
 
-def test_sixty_seconds_turbulent_closed_loop_point_payload(monkeypatch):
-    sim, _ = same_run(monkeypatch, turbulent(), 60.0)
+@pytest.mark.parametrize("seconds", [20.0, pytest.param(60.0, marks=pytest.mark.long)])
+def test_turbulent_closed_loop_point_payload(monkeypatch, seconds):
+    """The control acting from 5 s at full gain from 15 s; the issue's 60 s in make test-long."""
+    sim, _ = same_run(monkeypatch, turbulent(), seconds)
     assert not sim.model.rigid
 
 

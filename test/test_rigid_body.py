@@ -23,15 +23,17 @@ def integrate(f, y, h, n, every=1):
     return np.array(out)
 
 
-def test_torque_free_body_conserves_energy_and_momentum_and_flips_about_its_middle_axis():
+@pytest.mark.parametrize("seconds", [30, pytest.param(100, marks=pytest.mark.long)])
+def test_torque_free_body_conserves_energy_and_momentum_and_flips_about_its_middle_axis(seconds):
     """A torque-free asymmetric body (J = 1, 2, 3 kg m^2) spun about its intermediate axis:
-    kinetic energy and inertial angular momentum stay constant to 1e-9 (relative) over 100 s,
-    and the spin axis flips over and back (Dzhanibekov), as Euler's equations predict. With RK4
-    at 2.5 ms the drifts are 4e-13 and 2e-11 (at 1 ms 2e-14 and 4e-13, 2.8x the time)."""
+    kinetic energy and inertial angular momentum stay constant to 1e-9 (relative) over 30 s
+    (100 s in make test-long), and the spin axis flips over and back (Dzhanibekov: at 8 s and
+    23 s), as Euler's equations predict. With RK4 at 2.5 ms the drifts over 100 s are 4e-13 and
+    2e-11 (at 1 ms 2e-14 and 4e-13, 2.8x the time); over 30 s 4e-13 and 9e-12."""
     body = RigidBody(mass=5.0, inertia=np.diag([1.0, 2.0, 3.0]))
     y0 = body.state([0, 0, 0], [1, 0, 0, 0], [0.1, 0, 0], [1e-3, 2.0, 1e-3])
-    traj = integrate(lambda t, y: body.derivative(y, np.zeros(3), np.zeros(3)), y0, 2.5e-3, 40_000,
-                     every=40)
+    traj = integrate(lambda t, y: body.derivative(y, np.zeros(3), np.zeros(3)), y0, 2.5e-3,
+                     400 * seconds, every=40)
     E = np.array([body.kinetic_energy(y) for y in traj])
     L = np.array([body.angular_momentum(y) for y in traj])
     assert np.max(np.abs(E / E[0] - 1)) < 1e-9
