@@ -60,12 +60,26 @@ def perturbed_state(model, eq, rng):
     return y
 
 
-@pytest.mark.parametrize("case", ["point", "offsets", "cut"])
+def test_near_power_is_pow():
+    """The binomial series the stages take the air density and wind profile from
+    (kernel._near_power) against pow, over |u| <= 1e-3 and exponents of either sign up to 10:
+    within (1 + |a|) x 2.3e-16 relative (pow's own x0 (1 + u) carries a rounding, which the
+    power multiplies by a; the series' truncation is below 3e-16)."""
+    x0 = 0.731
+    for a in (0.143, 1 / 7, 4.2559, -3.0, 10.0):
+        for u in np.linspace(-kernel._NEAR, kernel._NEAR, 41):
+            want = (x0 * (1 + u)) ** a
+            got = kernel._near_power(x0 ** a, u, a)
+            assert abs(got / want - 1) <= (1 + abs(a)) * 2.3e-16, (a, u)
+
+
+@pytest.mark.parametrize("case", ["point", "offsets", "cut", "near"])
 def test_one_right_hand_side_matches_the_reference(case):
     """dy/dt of the kernel and of dynamics.rhs agree to 1e-12 of each block's largest value
     (node velocities, accelerations, quaternion rates, angular accelerations), with gusts,
     reeling (l0 ramped within the step) and, for the cut, a dead segment; so do the node
-    masses (Eqs. 4.1, 4.2, 4.4)."""
+    masses (Eqs. 4.1, 4.2, 4.4). "near": the air's powers taken first at a state a few
+    millimetres away, as a period's stages take them from its start (kernel._near_power)."""
     scn = turbulent(offset_scenario() if case == "offsets" else None)
     model = build(scn)
     eq = statics.equilibrium(model)
@@ -84,7 +98,11 @@ def test_one_right_hand_side_matches_the_reference(case):
     np.testing.assert_allclose(inv_mass, inp.inv_mass.ravel(), rtol=1e-14, atol=0)
     t = 12.3456 + 0.0004  # inside the step: the reeled l0 is ramped as dynamics.rhs does
     ref = dynamics.rhs(model, t, y, inp, wind)
-    got = k.rhs(t, y, inp.l0 + inp.l0_rate * (t - inp.t0), inp.inv_mass, alive)
+    y_ref = None
+    if case == "near":
+        y_ref = y.copy()
+        y_ref[:3 * model.n_free] += rng.normal(scale=0.003, size=3 * model.n_free)
+    got = k.rhs(t, y, inp.l0 + inp.l0_rate * (t - inp.t0), inp.inv_mass, alive, y_ref)
     n3 = 3 * model.n_free
     blocks = [slice(0, n3), slice(n3, 2 * n3)]
     blocks += [slice(2 * n3 + 7 * j + o, 2 * n3 + 7 * j + o + n)

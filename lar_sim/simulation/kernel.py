@@ -148,6 +148,50 @@ def _air(air_const, rho0, lapse_ratio, air_exp, z):
     return rho0 * (1.0 - lapse_ratio * z) ** air_exp
 
 
+# |u| up to which _near_power's series stands in for pow: its first term left out, C(a, 6) u^6,
+# is below 3e-16 relative for exponents |a| <= 10
+_NEAR = 1e-3
+
+
+@_jit(inline=True)
+def _near_power(ref_power, u, a):
+    """x ** a from ref_power = x0 ** a and u = x / x0 - 1 (|u| <= _NEAR): the binomial series to
+    u^5. pow is a third of a right-hand side (two per point: the air density and the wind
+    profile); a point's height moves little within a period, so ``_period`` takes both powers
+    once at the period's start and the stages use this."""
+    return ref_power * (1.0 + a * u * (1.0 + (a - 1.0) * 0.5 * u * (1.0 + (a - 2.0) * (1.0 / 3.0) * u * (
+        1.0 + (a - 3.0) * 0.25 * u * (1.0 + (a - 4.0) * 0.2 * u)))))
+
+
+@_jit(inline=True)
+def _air_near(air_const, rho0, lapse_ratio, air_exp, z, z_ref, rho_ref):
+    """_air at z, from its value rho_ref at z_ref when z is near (else, or z_ref NaN, pow)."""
+    if air_const:
+        return rho0
+    u = -lapse_ratio * (z - z_ref) / (1.0 - lapse_ratio * z_ref)
+    if abs(u) <= _NEAR:
+        return _near_power(rho_ref, u, air_exp)
+    return rho0 * (1.0 - lapse_ratio * z) ** air_exp
+
+
+@_jit(inline=True)
+def _profile(zg, exponent, z):
+    """Eq. 3.17's (z / z_g) ** exponent, z held in 0..z_g."""
+    hz = min(max(z, 0.0), zg)
+    return (hz * (1.0 / zg)) ** exponent
+
+
+@_jit(inline=True)
+def _profile_near(zg, exponent, z, z_ref, prof_ref):
+    """_profile at z, from its value prof_ref at z_ref when z is near (else pow)."""
+    hz = min(max(z, 0.0), zg)
+    h0 = min(max(z_ref, 0.0), zg)
+    u = (hz - h0) / h0
+    if abs(u) <= _NEAR:
+        return _near_power(prof_ref, u, exponent)
+    return (hz * (1.0 / zg)) ** exponent
+
+
 @_jit(inline=True)
 def _quat_matrix(y, o, R):
     """matrix_from_quat of the quaternion at y[o:o+4] into R."""
@@ -241,8 +285,12 @@ def _wind(speed, zg, exponent, d, has_gusts, g, z, e, gi, gw):
     Eq. 3.17 mean profile (speed, gradient height zg, exponent, direction d) plus the gust
     series g interpolated at (gi, gw) as GustField.at. Called per point: it takes the model's
     fields, not its tuple (see ``_jit``)."""
-    hz = min(max(z, 0.0), zg)
-    sp = speed * (hz * (1.0 / zg)) ** exponent
+    return _wind_at(speed * _profile(zg, exponent, z), d, has_gusts, g, e, gi, gw)
+
+
+@_jit(inline=True)
+def _wind_at(sp, d, has_gusts, g, e, gi, gw):
+    """_wind with the mean speed sp at the point given."""
     u0 = sp * d[0]
     u1 = sp * d[1]
     u2 = sp * d[2]
@@ -486,12 +534,12 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
         gi = int(x)
         gw = x - gi
     npt = G.shape[0] - ns
-    rho, ua = w.rho, w.u
+    rho, ua, z_ref, rho_ref, prof_ref = w.rho, w.u, w.z_ref, w.rho_ref, w.prof_ref
     for e in range(npt):  # air density; air velocity relative to the point (Eq. 3.17 + gust)
         z = G[ns + e, 2]
-        rho[e] = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
-        u0, u1, u2 = _wind(p.wind_speed, p.wind_zg, p.wind_exp, _wind_dir, p.has_gusts, _gusts,
-                           z, e, gi, gw)
+        rho[e] = _air_near(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z, z_ref[e], rho_ref[e])
+        sp = p.wind_speed * _profile_near(p.wind_zg, p.wind_exp, z, z_ref[e], prof_ref[e])
+        u0, u1, u2 = _wind_at(sp, _wind_dir, p.has_gusts, _gusts, e, gi, gw)
         ua[e, 0] = u0 - Gv[ns + e, 0]
         ua[e, 1] = u1 - Gv[ns + e, 1]
         ua[e, 2] = u2 - Gv[ns + e, 2]
@@ -604,6 +652,18 @@ def _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy):
 
 
 @_jit(inline=True)
+def _set_refs(p, w):
+    """Each air point's height, air density and wind profile where ``_gather`` left them (the
+    period's start): what ``_air_near`` and ``_profile_near`` take the stages' values from."""
+    ns = p.EA.size
+    for e in range(w.z_ref.size):
+        z = w.G[ns + e, 2]
+        w.z_ref[e] = z
+        w.rho_ref[e] = _air(p.air_const, p.rho0, p.lapse_ratio, p.air_exp, z)
+        w.prof_ref[e] = _profile(p.wind_zg, p.wind_exp, z)
+
+
+@_jit(inline=True)
 def _stage_l0(l0_step, rate, t, ts, out):
     """inp.l0 + inp.l0_rate * (t - inp.t0), as dynamics.rhs ramps the reeled segments."""
     for s in range(out.size):
@@ -628,6 +688,7 @@ def _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, failed, teth
         rate[lower[i]] = v[i]
     inv_mass = np.empty(p.n_free)
     _inv_masses(p, y0, l0_start, w, inv_mass)
+    _set_refs(p, w)
     y = y0.copy()
     ys = np.empty(n)
     l0_step = np.empty(ns)
@@ -742,7 +803,8 @@ def _new_work(p):
                 np.empty((2 * ns + 2, 3)), np.empty((nb, 3, 3)), np.empty((k, 3)),
                 np.empty((k, 3)), np.empty((ns, 3)), np.empty(ns), np.empty(ns),
                 np.empty((ns + 2, 3)), np.empty((ns, 3)), np.empty((ne, 3)), np.empty((ne, 3)),
-                np.empty((k, 3)), np.empty((k, 3)), np.empty(ns + 2), np.empty((ns + 2, 3)))
+                np.empty((k, 3)), np.empty((k, 3)), np.empty(ns + 2), np.empty((ns + 2, 3)),
+                np.full(ns + 2, np.nan), np.empty(ns + 2), np.empty(ns + 2))
 
 
 @_jit
@@ -751,6 +813,19 @@ def _rhs_once(pt, t, y, l0, inv_mass, alive, use_alive):
     p = Packed(*pt)
     dy = np.empty(y.size)
     _rhs(p, t, y, l0, inv_mass, alive, use_alive, _new_work(p), dy)
+    return dy
+
+
+@_jit
+def _rhs_near(pt, t, y, l0, inv_mass, alive, use_alive, y_ref):
+    """One right-hand side at y with the air's reference powers taken at y_ref (as ``_period``
+    takes them at its start), for comparison with the reference."""
+    p = Packed(*pt)
+    dy = np.empty(y.size)
+    w = _new_work(p)
+    _gather(p, y_ref, False, w.P, w.U, w.G, w.Gv, w.R, w.r, w.rv)
+    _set_refs(p, w)
+    _rhs(p, t, y, l0, inv_mass, alive, use_alive, w, dy)
     return dy
 
 
@@ -1040,7 +1115,8 @@ _HULL = ("k3_minus_k1", "efficiency", "crossflow_drag", "axial_drag", "reference
          "I3", "J1", "J2", "cp_origin", "cp_slope_0", "cp_slope_alpha", "cp_height")
 
 Work = namedtuple("Work", ["P", "U", "G", "Gv", "R", "r", "rv", "tangent", "length", "f_int",
-                           "load", "tension", "F", "F2", "f_att", "f_att2", "rho", "u"])
+                           "load", "tension", "F", "F2", "f_att", "f_att2", "rho", "u",
+                           "z_ref", "rho_ref", "prof_ref"])
 
 
 def _csr(M: np.ndarray):
@@ -1184,13 +1260,16 @@ class PeriodKernel:
         self.pt = tuple(self.packed)
 
     def rhs(self, t: float, y: np.ndarray, l0: np.ndarray, inv_mass: np.ndarray,
-            alive: np.ndarray | None = None) -> np.ndarray:
+            alive: np.ndarray | None = None, y_ref: np.ndarray | None = None) -> np.ndarray:
         """One right-hand side evaluation (dynamics.rhs with StepInputs(l0, 0, t, inv_mass,
-        alive)): for comparison with the reference."""
+        alive)): for comparison with the reference. ``y_ref``: the state the air's powers are
+        taken at first, as a period takes them at its start (``_near_power``)."""
         a = np.ones(self.model.n_segments) if alive is None else np.asarray(alive, float)
-        return _rhs_once(self.pt, float(t), np.ascontiguousarray(y, float),
-                         np.ascontiguousarray(l0, float),
-                         np.ascontiguousarray(np.ravel(inv_mass), float), a, alive is not None)
+        args = (self.pt, float(t), np.ascontiguousarray(y, float), np.ascontiguousarray(l0, float),
+                np.ascontiguousarray(np.ravel(inv_mass), float), a, alive is not None)
+        if y_ref is None:
+            return _rhs_once(*args)
+        return _rhs_near(*args, np.ascontiguousarray(y_ref, float))
 
     def inv_masses(self, y: np.ndarray, l0: np.ndarray) -> np.ndarray:
         """1 / (mass + added mass) of every free node (dynamics.node_masses)."""
