@@ -46,12 +46,17 @@ def bringup(procs, scenario, duration, out, *extra, clock="lockstep", log=None):
     return procs.start(cmd, log)
 
 
+# the controllers from 5 s, at full gain from 15 s (the scenario: from 20 s, full gain at 120 s)
+EARLY = {"      start_delay: 20.0": "      start_delay: 5.0",
+         "      gain_ramp_time: 100.0": "      gain_ramp_time: 10.0"}
+
+
 def test_lockstep_bringup_equals_headless(procs, tmp_path):
-    """60 s closed loop in turbulence (the controllers act from 20 s, their gains ramping): the
+    """30 s closed loop in turbulence (the controllers act from 5 s, at full gain from 15 s): the
     bring-up's logged CP error equals the headless run of the same scenario and seed to 1e-9 m,
     stamp by stamp."""
-    duration = 60
-    scn_path = scenario_file(tmp_path, **TURBULENT)
+    duration = 30
+    scn_path = scenario_file(tmp_path, **TURBULENT, **EARLY)
     log = tmp_path / "bringup.mcap"
     p = bringup(procs, scn_path, duration, log, log=tmp_path / "bringup.log")
     assert p.wait(900) == 0, (tmp_path / "bringup.log").read_text()[-3000:]
@@ -139,21 +144,19 @@ def test_statics_service_and_pointing_request(procs, probe, tmp_path):
 def test_second_controller_swaps_in(procs, tmp_path):
     """The gain-scheduled controller replaces Eq. 4.6's with no change to the simulator; the
     lockstep result equals the headless run of the same law."""
-    scn_path = scenario_file(tmp_path, **TURBULENT, **{
-        "      law: pid": "      law: scheduled",
-        "      start_delay: 20.0": "      start_delay: 5.0",
-        "      gain_ramp_time: 100.0": "      gain_ramp_time: 10.0"})
+    scn_path = scenario_file(tmp_path, **TURBULENT, **EARLY,
+                             **{"      law: pid": "      law: scheduled"})
     log = tmp_path / "sched.mcap"
-    p = bringup(procs, scn_path, 40, log, log=tmp_path / "bringup.log")
+    p = bringup(procs, scn_path, 30, log, log=tmp_path / "bringup.log")
     assert p.wait(900) == 0, (tmp_path / "bringup.log").read_text()[-3000:]
     head = tmp_path / "headless.mcap"
     scn = scenario_mod.load(scn_path)
     assert scn.controller.law == "scheduled"
-    res = simulate(scn, 40.0, control=True, out=head, progress=False)
+    res = simulate(scn, 30.0, control=True, out=head, progress=False)
     a, b = series(head, "/lar/cp_error"), series(log, "/lar/cp_error")
     assert set(a) == set(b)
     assert max(abs(a[k].vector.z - b[k].vector.z) + abs(a[k].vector.x - b[k].vector.x) for k in a) <= 1e-9
-    opened = simulate(scn, 40.0, control=False, progress=False)
+    opened = simulate(scn, 30.0, control=False, progress=False)
     assert res["max_error_out_of_focal_plane"] < opened["max_error_out_of_focal_plane"]
 
 

@@ -142,10 +142,12 @@ def graph_against_headless(tmp_path, replace, duration, zenith, t0):
     return announced, mine, a, ea, target, d_cp, d_err
 
 
+@pytest.mark.long
 def test_short_fast_repointing_graph_equals_headless(tmp_path):
     """3 deg with 10 m/s winches and a 0.5 deg/s slew (the fast case's settings), stamped
     t0 = 4 s: the lockstep graph announces the path the headless run plans (bit for bit), and
-    its CP trajectory and CP error equal the headless ones to 1e-9 m at every logged stamp."""
+    its CP trajectory and CP error equal the headless ones to 1e-9 m at every logged stamp.
+    About two minutes of lockstep: `make test-long`."""
     announced, mine, poses, _, target, d_cp, d_err = graph_against_headless(
         tmp_path, {**GAINS_EARLY, **FAST}, 24, 3.0, 4.0)
     assert len(announced) == len(mine) == 2 and announced[1].path.t0 == 4.0
