@@ -8,6 +8,7 @@ frame (Section 2.1); SI units throughout.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -321,8 +322,6 @@ def _pose_leaves(P, Q) -> tuple[list, list]:
 def control_rate_columns(times, tops, vels) -> list[tuple[str, str, dict, list, list]]:
     """``control_rate_messages`` of every period of a span (times, top positions and velocities
     per period and tether) as (topic, type, template message, leaf paths, columns)."""
-    from types import SimpleNamespace
-
     first = control_rate_messages(SimpleNamespace(t=float(times[0]), top_positions=tops[0],
                                                   top_velocities=vels[0]))
     st = stamp_columns(times)
@@ -339,8 +338,6 @@ def state_columns(times, fields: dict, names: list[str]) -> list[tuple[str, str,
     """``state_messages`` at each of ``times`` (``fields``: name -> one row per time, as the
     compiled loop's record rows; every row with the same failed winches) as (topic, type,
     template message, leaf paths, columns), in ``STATE_RECORDED``'s order."""
-    from types import SimpleNamespace
-
     n = len(names)
     meas = SimpleNamespace(t=float(times[0]), **{k: v[0] for k, v in fields.items()})
     meas.failed = np.asarray(meas.failed) > 0.5

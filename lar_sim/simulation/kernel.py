@@ -166,12 +166,10 @@ def _near_power(ref_power, u, a):
 @_jit(inline=True)
 def _air_near(air_const, rho0, lapse_ratio, air_exp, z, z_ref, rho_ref):
     """_air at z, from its value rho_ref at z_ref when z is near (else, or z_ref NaN, pow)."""
-    if air_const:
-        return rho0
     u = -lapse_ratio * (z - z_ref) / (1.0 - lapse_ratio * z_ref)
-    if abs(u) <= _NEAR:
+    if not air_const and abs(u) <= _NEAR:
         return _near_power(rho_ref, u, air_exp)
-    return rho0 * (1.0 - lapse_ratio * z) ** air_exp
+    return _air(air_const, rho0, lapse_ratio, air_exp, z)
 
 
 @_jit(inline=True)
@@ -184,12 +182,11 @@ def _profile(zg, exponent, z):
 @_jit(inline=True)
 def _profile_near(zg, exponent, z, z_ref, prof_ref):
     """_profile at z, from its value prof_ref at z_ref when z is near (else pow)."""
-    hz = min(max(z, 0.0), zg)
     h0 = min(max(z_ref, 0.0), zg)
-    u = (hz - h0) / h0
+    u = (min(max(z, 0.0), zg) - h0) / h0
     if abs(u) <= _NEAR:
         return _near_power(prof_ref, u, exponent)
-    return (hz * (1.0 / zg)) ** exponent
+    return _profile(zg, exponent, z)
 
 
 @_jit(inline=True)
