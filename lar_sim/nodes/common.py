@@ -201,6 +201,34 @@ def start_node(argv, prog: str, description: str, make_node, check_args: bool = 
         raise
 
 
+def own_executor(node: Node):
+    """The executor a lar_sim node runs on, holding ``node`` for the node's whole life.
+
+    rclpy's EventsExecutor (rclpy.experimental, C++, in rclpy 7.1 for Jazzy) when it exists:
+    rclpy's Python executors rebuild the whole wait set in Python on every wake-up (every
+    subscription, timer, service, guard condition and QoS event handler, about 25 entities for a
+    winch controller), which cost a lockstep controller about 4 ms of CPU a 10 ms period.
+    ``LAR_SIM_EXECUTOR=single`` chooses rclpy's SingleThreadedExecutor instead (and so does an
+    rclpy without the EventsExecutor). Either way the node stays in the executor: the
+    ``rclpy.spin_once(node)`` idiom adds and removes it on every call, and each add and remove
+    wakes the executor once more. Spin it with ``spin_once`` in a loop: the EventsExecutor's
+    ``spin()`` of rclpy 7.1.6 ran no callback here and ignored SIGTERM."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = None
+    if os.environ.get("LAR_SIM_EXECUTOR", "events") != "single":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            EventsExecutor = None
+        if EventsExecutor is not None:
+            ex = EventsExecutor(context=node.context)
+    if ex is None:
+        ex = SingleThreadedExecutor(context=node.context)
+    ex.add_node(node)
+    return ex
+
+
 def refuse(prog: str, exc: LarSimError) -> int:
     """``<node>: error: <message>`` on stderr; exit status 2."""
     print(f"{prog}: error: {exc}", file=sys.stderr)
@@ -217,14 +245,17 @@ def spin_main(argv, prog: str, description: str, make_node) -> int:
         node = start_node(argv, prog, description, make_node)
     except LarSimError as exc:
         return refuse(prog, exc)
+    ex = own_executor(node)
     try:
-        rclpy.spin(node)
+        while rclpy.ok(context=node.context):
+            ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     except LarSimError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1
     finally:
+        ex.shutdown(timeout_sec=0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -31,6 +31,7 @@ from lar_sim.nodes.common import (
     check_prefixes,
     clock_ns,
     install_signal_handlers,
+    own_executor,
     refuse,
     scenario_from_node,
     start_node,
@@ -112,10 +113,12 @@ def main(argv=None):
         stop["now"] = True
 
     install_signal_handlers(on_stop)
+    ex = own_executor(node)
     try:
         while not stop["now"] and rclpy.ok():
-            rclpy.spin_once(node, timeout_sec=0.1)
+            ex.spin_once(timeout_sec=0.1)
     finally:
+        ex.shutdown(timeout_sec=0)
         node.close()
         node.destroy_node()
         rclpy.try_shutdown()

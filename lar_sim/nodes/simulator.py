@@ -37,6 +37,7 @@ from lar_sim.nodes.common import (
     STATE_QOS,
     check_parameter,
     message_class,
+    own_executor,
     read_repointing,
     refuse,
     refuse_second_simulator,
@@ -248,19 +249,21 @@ def main(argv=None):
             "domain before starting).", SimulatorNode)
     except LarSimError as exc:
         return refuse("simulator", exc)
+    ex = own_executor(node)
     try:
         while rclpy.ok() and not node.done:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            ex.spin_once(timeout_sec=0.1)
         # Let subscribers drain the last messages before leaving.
         end = time.perf_counter() + 0.5
         while rclpy.ok() and time.perf_counter() < end:
-            rclpy.spin_once(node, timeout_sec=0.05)
+            ex.spin_once(timeout_sec=0.05)
     except LarSimError as exc:
         print(f"simulator: error at t = {node.sim.t:.3f} s: {exc}", file=sys.stderr)
         return 1
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
+        ex.shutdown(timeout_sec=0)
         node.destroy_node()
         if rclpy.ok():
             rclpy.try_shutdown()

@@ -29,6 +29,8 @@ def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0, recor
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import PoseStamped
 
+    from lar_sim.nodes.common import own_executor
+
     path = scenario_mod.resolve_path(scenario).resolve()
     scn = scenario_mod.load(path)
     duration = minutes * 60.0
@@ -54,16 +56,17 @@ def bench_realtime(scenario: str = "triple_sphere", minutes: float = 10.0, recor
     node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: last.update(
         {v.key: v.value for s in m.status if s.name == "lar_sim/simulator" for v in s.values}), 10)
     node.create_subscription(PoseStamped, "/lar/payload/pose", lambda m: poses.append(time.monotonic()), 100)
+    ex = own_executor(node)
     try:
         t_end = time.monotonic() + 60.0
         while "sim_time" not in last and time.monotonic() < t_end:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            ex.spin_once(timeout_sec=0.1)
         start = dict(last)
         poses.clear()
         t0 = time.monotonic()
         next_print = t0
         while time.monotonic() - t0 < duration:
-            rclpy.spin_once(node, timeout_sec=0.1)
+            ex.spin_once(timeout_sec=0.1)
             if time.monotonic() >= next_print:
                 next_print += 30.0
                 sys.stderr.write(f"\rbench-realtime {time.monotonic() - t0:6.0f}/{duration:.0f} s wall, "
