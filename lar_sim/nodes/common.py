@@ -201,7 +201,7 @@ def start_node(argv, prog: str, description: str, make_node, check_args: bool = 
         raise
 
 
-def own_executor(node: Node):
+def own_executor(node: Node, events: bool = True):
     """The executor a lar_sim node runs on, holding ``node`` for the node's whole life.
 
     rclpy's EventsExecutor (rclpy.experimental, C++, in rclpy 7.1 for Jazzy) when it exists:
@@ -212,11 +212,14 @@ def own_executor(node: Node):
     rclpy without the EventsExecutor). Either way the node stays in the executor: the
     ``rclpy.spin_once(node)`` idiom adds and removes it on every call, and each add and remove
     wakes the executor once more. Spin it with ``spin_once`` in a loop: the EventsExecutor's
-    ``spin()`` of rclpy 7.1.6 ran no callback here and ignored SIGTERM."""
+    ``spin()`` of rclpy 7.1.6 ran no callback here and ignored SIGTERM. ``events=False``: the
+    SingleThreadedExecutor, for the recorder, whose log must be finished on SIGINT (once, in a
+    loaded test run, a recorder on the EventsExecutor did not stop within 15 s of SIGINT; not
+    reproduced in 36 tries since)."""
     from rclpy.executors import SingleThreadedExecutor
 
     ex = None
-    if os.environ.get("LAR_SIM_EXECUTOR", "events") != "single":
+    if events and os.environ.get("LAR_SIM_EXECUTOR", "events") != "single":
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:

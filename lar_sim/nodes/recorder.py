@@ -113,7 +113,7 @@ def main(argv=None):
         stop["now"] = True
 
     install_signal_handlers(on_stop)
-    ex = own_executor(node)
+    ex = own_executor(node, events=False)
     try:
         while not stop["now"] and rclpy.ok():
             ex.spin_once(timeout_sec=0.1)
