@@ -19,8 +19,10 @@ run: $(STAMP)
 	$(BIN)/lar-sim bringup triple_sphere_gusts --out run.mcap
 	$(BIN)/lar-sim report run.mcap --out run_report
 
+# Two workers, each test file whole on one of them (its module fixtures computed once; each
+# worker's node tests on a ROS domain of its own, test/rosproc.py).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile test
 
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -q -s -m long test

@@ -14,8 +14,15 @@ CONFIG = ROOT / "config" / "triple_sphere.yaml"
 
 
 def isolate_domain() -> int:
-    """Give this test run its own ROS_DOMAIN_ID (before rclpy.init) and stay on localhost."""
-    dom = int(os.environ.get("LAR_TEST_DOMAIN", 0)) or (100 + os.getpid() % 100)
+    """Give this test run its own ROS_DOMAIN_ID (before rclpy.init) and stay on localhost:
+    100..199 from the pid, or under pytest-xdist from the run's main process and the worker's
+    number (workers gw0, gw1, ... of one run never share a domain)."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "")
+    if worker.startswith("gw") and worker[2:].isdigit():
+        dom = 100 + (os.getppid() % 25) * 4 + int(worker[2:]) % 4
+    else:
+        dom = 100 + os.getpid() % 100
+    dom = int(os.environ.get("LAR_TEST_DOMAIN", 0)) or dom
     os.environ["ROS_DOMAIN_ID"] = str(dom)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     return dom
