@@ -19,10 +19,11 @@ run: $(STAMP)
 	$(BIN)/lar-sim bringup triple_sphere_gusts --out run.mcap
 	$(BIN)/lar-sim report run.mcap --out run_report
 
-# Two workers, each test file whole on one of them (its module fixtures computed once; each
-# worker's node tests on a ROS domain of its own, test/rosproc.py).
+# Serial. `pytest -n 2 --dist loadfile test` (pytest-xdist, in the test extra) takes 16.4 min
+# against 22.0 here, but in 3 runs on two workers one timing-sensitive node test failed each
+# time, a different one each time (docs/speed.md).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile test
+	$(BIN)/python -m pytest -q test
 
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -q -s -m long test

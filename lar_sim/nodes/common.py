@@ -34,6 +34,15 @@ LATEST_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# The setpoint samples of a re-pointing, for the log and viewers: transient-local like
+# LATCHED_QOS (a late viewer sees where the setpoint is), but the publisher keeps 1000 samples
+# (10 s at 100 Hz), so that a reader that lags a little still gets every sample. With depth 1
+# and asynchronous publication a loaded machine lost the first sample of a path, most likely
+# because the next sample replaced it in the publisher's history before it was sent (or before
+# a lost packet was repaired).
+SETPOINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def steady_clock():

@@ -23,7 +23,8 @@
   of the node's clock (a scheduled re-pointing: in lockstep every controller has it before
   t0, so the run is the headless one), else the next tick. The controllers and the simulator
   evaluate that path at each measurement's time (``simulation.repointing``); samples of it on
-  ``/lar/cp_setpoint`` (transient-local, ``pointing.setpoint_rate``) are for the log and
+  ``/lar/cp_setpoint`` (transient-local, every sample kept for late readers up to 1000,
+  ``pointing.setpoint_rate``) are for the log and
   viewers only. A request outside the workspace, off the focal sphere, non-finite or in
   another frame than world is rejected with its reason on the log and /diagnostics; the
   previous path stays.
@@ -42,6 +43,7 @@ from lar_sim.io import messages as msgs
 from lar_sim.io import rosmsg
 from lar_sim.nodes.common import (
     LATCHED_QOS,
+    SETPOINT_QOS,
     STATE_QOS,
     message_class,
     scenario_from_node,
@@ -82,7 +84,7 @@ class StaticsServerNode(Node):
         self.eq_pub = self.create_publisher(message_class("sensor_msgs/msg/JointState"),
                                             "/lar/statics/equilibrium", LATCHED_QOS)
         self.sp_pub = self.create_publisher(message_class(msgs.CP_SETPOINT[1]),
-                                            msgs.CP_SETPOINT[0], LATCHED_QOS)
+                                            msgs.CP_SETPOINT[0], SETPOINT_QOS)
         self.path_pub = self.create_publisher(message_class(msgs.REPOINTING[1]),
                                               msgs.REPOINTING[0], LATCHED_QOS)
         self.diag_pub = self.create_publisher(message_class(msgs.DIAGNOSTICS[1]),
