@@ -19,9 +19,9 @@ run: $(STAMP)
 	$(BIN)/lar-sim bringup triple_sphere_gusts --out run.mcap
 	$(BIN)/lar-sim report run.mcap --out run_report
 
-# Serial. `pytest -n 2 --dist loadfile test` (pytest-xdist, in the test extra) takes 16.4 min
-# against 22.0 here, but in 3 runs on two workers one timing-sensitive node test failed each
-# time, a different one each time (docs/speed.md).
+# Serial. `pytest -n 2 --dist loadfile test` (pytest-xdist, in the test extra) takes about
+# 16.5 min against 24 serially on 2 cores, but in 3 runs on two workers one timing-sensitive
+# node test failed each time, a different one each time (docs/speed.md).
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
 

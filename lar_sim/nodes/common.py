@@ -36,10 +36,9 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # The setpoint samples of a re-pointing, for the log and viewers: transient-local like
 # LATCHED_QOS (a late viewer sees where the setpoint is), but the publisher keeps 1000 samples
-# (10 s at 100 Hz), so that a reader that lags a little still gets every sample. With depth 1
-# and asynchronous publication a loaded machine lost the first sample of a path, most likely
-# because the next sample replaced it in the publisher's history before it was sent (or before
-# a lost packet was repaired).
+# (10 s at 100 Hz) so that a reader that lags still gets every one: with depth 1 and
+# asynchronous publication the next sample can replace one in the publisher's history before
+# it is sent or repaired.
 SETPOINT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -211,20 +210,19 @@ def start_node(argv, prog: str, description: str, make_node, check_args: bool = 
 
 
 def own_executor(node: Node, events: bool = True):
-    """The executor a lar_sim node runs on, holding ``node`` for the node's whole life.
+    """The executor a lar_sim node runs on, holding ``node`` for the node's whole life; spin it
+    with ``ex.spin_once(timeout_sec=...)`` in a loop.
 
-    rclpy's EventsExecutor (rclpy.experimental, C++, in rclpy 7.1 for Jazzy) when it exists:
+    rclpy's C++ EventsExecutor (rclpy.experimental, rclpy 7.1 for Jazzy) when it exists, because
     rclpy's Python executors rebuild the whole wait set in Python on every wake-up (every
-    subscription, timer, service, guard condition and QoS event handler, about 25 entities for a
-    winch controller), which cost a lockstep controller about 4 ms of CPU a 10 ms period.
-    ``LAR_SIM_EXECUTOR=single`` chooses rclpy's SingleThreadedExecutor instead (and so does an
-    rclpy without the EventsExecutor). Either way the node stays in the executor: the
-    ``rclpy.spin_once(node)`` idiom adds and removes it on every call, and each add and remove
-    wakes the executor once more. Spin it with ``spin_once`` in a loop: the EventsExecutor's
-    ``spin()`` of rclpy 7.1.6 ran no callback here and ignored SIGTERM. ``events=False``: the
-    SingleThreadedExecutor, for the recorder, whose log must be finished on SIGINT (once, in a
-    loaded test run, a recorder on the EventsExecutor did not stop within 15 s of SIGINT; not
-    reproduced in 36 tries since)."""
+    subscription, timer, service, guard condition and QoS event handler: about 24 entities for a
+    winch controller, the larger part of its time a lockstep period). Its ``spin()`` (rclpy
+    7.1.6) ran no callback and ignored SIGTERM, hence the ``spin_once`` loop.
+    ``LAR_SIM_EXECUTOR=single``, ``events=False`` or an rclpy without it give the
+    SingleThreadedExecutor: the recorder uses it, since it holds the run's only copy and must
+    finish its log on SIGINT (a recorder on the EventsExecutor once failed to stop, docs/speed.md).
+    The node is never added and removed per call as ``rclpy.spin_once(node)`` does, which wakes
+    the executor once more each time."""
     from rclpy.executors import SingleThreadedExecutor
 
     ex = None
