@@ -43,6 +43,38 @@ def test_the_optimiser_solves_the_three_tether_case_as_newton_does(model):
         np.testing.assert_allclose(b.winch_tensions, a.winch_tensions, atol=1e-6)
 
 
+def test_block_f_is_the_least_square_length_change_slsqp_finds(six):
+    """Block F (Eqs. 4.11-4.12): the length changes cancel the resultant (to 1e-6 N), satisfy
+    the optimality condition (dL in the span of the constraint normals, to 1e-12 m), and equal
+    SLSQP's answer on the same problem to 1e-9 m (SLSQP's own optimality residual
+    is the larger), for resultants of 1 N to 5 kN
+    and the six-tether system's EA."""
+    from scipy.optimize import minimize
+    from lar_sim.statics.fitzsimmons import _block_f_optimize
+    rng = np.random.default_rng(7)
+    az = np.deg2rad(np.arange(6) * 60.0)
+    for _ in range(12):
+        L0 = rng.uniform(600, 1200, 6)
+        u = np.column_stack([np.cos(az), np.sin(az), -np.full(6, 0.8)]) + rng.normal(0, 0.1, (6, 3))
+        d = u / np.linalg.norm(u, axis=1)[:, None] * L0[:, None]  # CP to winch (Fig. 3.4)
+        EA = six.scenario.tether.axial_stiffness
+        R = rng.normal(size=3) * 10 ** rng.uniform(0, 3.7)
+        g = lambda x: R - EA * (d.T @ (x / (L0 * (L0 + x))))  # noqa: E731
+        gj = lambda x: -EA * d.T * (1.0 / (L0 + x) ** 2)[None, :]  # noqa: E731
+        dL = _block_f_optimize(R, d, L0, EA)
+        assert np.max(np.abs(g(dL))) <= 1e-6
+        J = gj(dL)
+        in_span = J.T @ np.linalg.lstsq(J.T, dL, rcond=None)[0]
+        assert np.max(np.abs(dL - in_span)) <= 1e-12
+        ref = minimize(lambda x: (float(x @ x), 2 * x), np.zeros(6), jac=True, method="SLSQP",
+                       constraints=[{"type": "eq", "fun": g, "jac": gj}],
+                       options={"maxiter": 500, "ftol": 1e-18}).x
+        assert np.max(np.abs(dL - ref)) <= 1e-9
+        Jr = gj(ref)
+        assert np.max(np.abs(ref - Jr.T @ np.linalg.lstsq(Jr.T, ref, rcond=None)[0])) >= \
+            np.max(np.abs(dL - in_span))  # of the two, ours is the nearer to optimal
+
+
 @pytest.mark.parametrize("za,az", TABLE_3_3)
 def test_fig_4_4_the_dynamics_started_from_the_statics_stay_put(six, za, az):
     """Fig. 4.4: from the six-tether statics the CP drifted up to 1.1 mm in and 2.1 mm out of
