@@ -19,7 +19,6 @@ import numpy as np
 
 from lar_control.feedforward import FeedForward
 from lar_control.pid import GainSchedule, make_controller
-from lar_sim import statics
 from lar_sim.errors import LarSimError
 from lar_sim.physics.geometry import check_pointing, desired_attachment, pointing_of
 from lar_sim.physics.model import SystemModel, build
@@ -45,6 +44,7 @@ def solve(model: SystemModel, cp, tolerance: float = 0.0):
                           f"got {tolerance}")
     if tolerance > 0:
         model = build(scn.with_overrides(**{"statics.force_tolerance": float(tolerance)}))
+    from lar_sim import statics  # here: scipy.optimize costs the nodes that never solve ~1 s
     return model, statics.refine(model, statics.fitzsimmons(model, cp))
 
 
