@@ -75,8 +75,8 @@ def nodes(context, *args, **kwargs):
             continue
         actions.append(Node(package="lar_sim", executable="winch_controller",
                             name=f"winch_controller_{i}",
-                            parameters=[scenario, {"tether": i, "mode": mode, "use_sim_time": True,
-                                                   **law}]))
+                            parameters=[scenario, {"tether": i, "mode": mode,
+                                                   "use_sim_time": mode == "timer", **law}]))
     actions.append(Node(package="lar_sim", executable="simulator", name="simulator",
                         parameters=[scenario, {"clock": arg["clock"], "stop_time": duration,
                                                "wait_for_recorder": bool(out)}]))

@@ -16,7 +16,7 @@ import types
 from pathlib import Path
 
 import pytest
-from rosproc import ROOT, isolate_domain, scenario_file, wait_for
+from rosproc import NO_SEARCH, ROOT, isolate_domain, scenario_file, wait_for
 
 BASE = isolate_domain()
 rclpy = pytest.importorskip("rclpy")
@@ -153,7 +153,7 @@ def test_replay_refuses_a_second_clock_source(procs, probe, tmp_path):
 # -- 3. bring-up: arguments before anything starts, supervision -----------------------------
 
 def test_bringup_refuses_bad_arguments_before_starting(monkeypatch, tmp_path):
-    """Bad law, clock, duration or real-time factor, or an --out over the scenario or over a
+    """Bad law, clock, duration, real-time factor or discovery wait, or an --out over the scenario or over a
     foreign file: refused with what is allowed, before any process (or ROS) starts."""
     def no_start(*a, **k):
         raise AssertionError("bring-up started something")
@@ -169,6 +169,8 @@ def test_bringup_refuses_bad_arguments_before_starting(monkeypatch, tmp_path):
              (dict(duration=-5.0), "duration must be a finite number"),
              (dict(real_time_factor=0.0), "real_time_factor " + NUMBER + " > 0"),
              (dict(real_time_factor=float("inf")), "real_time_factor " + NUMBER + " > 0"),
+             (dict(discovery_wait=-1.0), "--discovery-wait must be a finite number"),
+             (dict(discovery_wait=float("nan")), "--discovery-wait must be a finite number"),
              (dict(out=scn), "is an input of this run"),
              (dict(out=text_file), "exists and is not an MCAP log"),
              (dict(out=tmp_path), "is a folder"),
@@ -198,7 +200,7 @@ def test_bringup_stops_when_a_child_fails(procs, probe, tmp_path):
     sub = probe.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(
         "t", m.clock.sec + 1e-9 * m.clock.nanosec), 10)
     out = tmp_path / "cut.mcap"
-    b = procs.start(cli("bringup", "triple_sphere", "--duration", "60", "--out", str(out)),
+    b = procs.start(cli("bringup", "triple_sphere", "--duration", "60", "--out", str(out), *NO_SEARCH),
                     tmp_path / "bringup.log")
     assert wait_for(lambda: clock["t"] > 1.0, 90, spin=probe.spin), (tmp_path / "bringup.log").read_text()
     kids = child_pids(b.pid)

@@ -94,10 +94,12 @@ SHIPPED_CONTROLLER = "lar_sim.nodes.winch_controller"
 def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, law: str = "",
          real_time_factor: float = 1.0, controllers: bool = True,
          force: bool = False, controller: str = SHIPPED_CONTROLLER,
-         view_port: int | None = None) -> list[tuple[str, list[str]]]:
+         view_port: int | None = None,
+         discovery_wait: float | None = None) -> list[tuple[str, list[str]]]:
     """The processes of a bring-up, in start order. ``controller``: the module run (python -m)
     once per tether with ``tether:=i`` and the scenario as parameters (the shipped law's
-    ``mode`` and ``law`` go to it only). ``view_port``: also the live view on that port."""
+    ``mode`` and ``law`` go to it only). ``view_port``: also the live view on that port.
+    ``discovery_wait``: the simulator's own search for another one (None: its default)."""
     procs = []
     if out is not None:
         procs.append(("recorder", node_command("lar_sim.nodes.recorder", scenario_path,
@@ -109,17 +111,22 @@ def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, 
         procs.append(("foxglove_view", node_command("lar_sim.nodes.foxglove_view", scenario_path,
                                                     f"port:={int(view_port)}")))
     mode = "reactive" if clock == "lockstep" else "timer"
+    # A reactive controller answers each top state from its stamp and reads no clock: without
+    # use_sim_time it is not woken by every /clock message as well.
+    sim_time = "false" if mode == "reactive" and controller == SHIPPED_CONTROLLER else "true"
     if controllers:
         for i in range(n_tethers):
             extra = ([f"mode:={mode}"] + ([f"law:={law}"] if law else [])
                      if controller == SHIPPED_CONTROLLER else [])
             procs.append((f"winch_controller_{i + 1}", node_command(
-                controller, scenario_path, f"tether:={i + 1}", "use_sim_time:=true", *extra)))
+                controller, scenario_path, f"tether:={i + 1}", f"use_sim_time:={sim_time}",
+                *extra)))
     procs.append(("simulator", node_command(
         "lar_sim.nodes.simulator", scenario_path, f"clock:={clock}", f"stop_time:={float(duration)}",
         f"real_time_factor:={float(real_time_factor)}",
         f"wait_for_recorder:={'true' if out is not None else 'false'}",
-        f"controllers:={'true' if controllers else 'false'}")))
+        f"controllers:={'true' if controllers else 'false'}",
+        *([] if discovery_wait is None else [f"discovery_wait:={float(discovery_wait)}"]))))
     return procs
 
 
@@ -171,6 +178,9 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
     duration = scn.duration if duration is None else duration
     check_arguments(clock, duration, law, real_time_factor)
     check_controller(controller, law)
+    if discovery_wait is not None and not (math.isfinite(discovery_wait) and discovery_wait >= 0):
+        raise UsageError(f"--discovery-wait must be a finite number of seconds >= 0, "
+                         f"got {discovery_wait}")
     if view_port is not None:
         from lar_sim.io.live_view import check_available, check_port
         check_available()
@@ -192,7 +202,8 @@ def bringup(scenario: str, duration: float | None, out, clock: str, law: str = "
     t0 = time.perf_counter()
     try:
         for name, cmd in plan(path, scn.n_tethers, clock, duration, out, law, real_time_factor,
-                              force=force, controller=controller, view_port=view_port):
+                              force=force, controller=controller, view_port=view_port,
+                              discovery_wait=discovery_wait):
             stdout = subprocess.DEVNULL if quiet else None
             children.append((name, subprocess.Popen(cmd, env=env, stdout=stdout,
                                                     stderr=subprocess.STDOUT if quiet else None)))

@@ -138,7 +138,8 @@ def cmd_bringup(args) -> int:
     return bringup(args.scenario, args.duration, args.out, args.clock, law=args.law,
                    real_time_factor=args.real_time_factor, force=args.force,
                    controller=args.controller,
-                   view_port=args.view_port if args.view else None)
+                   view_port=args.view_port if args.view else None,
+                   discovery_wait=args.discovery_wait)
 
 
 def cmd_bench_realtime(args) -> int:
@@ -307,6 +308,10 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--real-time-factor", type=float, default=1.0)
     s.add_argument("--force", action="store_true",
                    help="overwrite --out even if it exists and is not an MCAP log")
+    s.add_argument("--discovery-wait", type=float, metavar="S",
+                   help="look S wall seconds for another simulator on the ROS domain, before "
+                        "starting and again in the simulator (default 3.5; 0 skips both checks, "
+                        "for a domain known to be this graph's alone)")
     s.set_defaults(func=cmd_bringup)
 
     s = sub.add_parser("bench-realtime", help="deadline misses of the real-time node graph")
