@@ -19,11 +19,15 @@ run: $(STAMP)
 	$(BIN)/lar-sim bringup triple_sphere_gusts --out run.mcap
 	$(BIN)/lar-sim report run.mcap --out run_report
 
-# Serial. `pytest -n 2 --dist loadfile test` (pytest-xdist, in the test extra) takes about
-# 16.5 min against 24 serially on 2 cores, but in 3 runs on two workers one timing-sensitive
-# node test failed each time, a different one each time (docs/speed.md).
+# The tests that run no ROS 2 node on two workers (pytest-xdist, each file whole on one worker so
+# that its module fixtures are computed once), then the node-graph tests (marked `graph` by
+# test/conftest.py) one at a time: beside a CPU-bound test their timing failed now and then
+# (docs/speed.md). Both phases run; it fails if either does.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q test
+	@st=0; \
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not graph and not long" test || st=1; \
+	$(BIN)/python -m pytest -q -m "graph and not long" test || st=1; \
+	exit $$st
 
 test-long: $(STAMP)
 	$(BIN)/python -m pytest -q -s -m long test

@@ -17,6 +17,19 @@ from lar_sim import scenario, statics  # noqa: E402
 TABLE_3_3 = [(0.0, 0.0), (60.0, 0.0), (60.0, 60.0)]
 
 
+# Fixtures of the tests that run ROS 2 processes or nodes (the node graph, its tools).
+_GRAPH_FIXTURES = {"procs", "probe", "domain"}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the tests that run ROS 2 nodes ``graph``: `make test` runs them on their own, one
+    at a time, after the rest has run on two workers (their timing must not compete with a
+    CPU-bound test beside them; docs/speed.md)."""
+    for item in items:
+        if _GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.graph)
+
+
 @pytest.fixture(scope="session")
 def scn():
     return scenario.load("triple_sphere")

@@ -45,6 +45,10 @@ def scenario_file(tmp_path: Path, **replace) -> Path:
     return p
 
 
+# A bring-up's search for another simulator on its domain (3.5 s before starting, 3.5 s more in
+# the simulator), skipped where the domain is this test run's alone and no refusal is tested.
+NO_SEARCH = ("--discovery-wait", "0")
+
 TURBULENT = {"        enabled: false           # off for the statics/dynamics match of Section 3.4":
              "        enabled: true"}
 

@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from rosproc import ROOT, isolate_domain
+from rosproc import NO_SEARCH, ROOT, isolate_domain
 
 isolate_domain()
 pytest.importorskip("rclpy")
@@ -42,7 +42,7 @@ def test_the_template_holds_the_cp_in_gusts(procs, tmp_path):
     log = tmp_path / "mine.mcap"
     p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup", "triple_sphere_gusts",
                      "--controller", "examples.my_controller", "--duration", "40", "--out",
-                     str(log)], tmp_path / "bringup.log")
+                     str(log), "--clock", "lockstep", *NO_SEARCH], tmp_path / "bringup.log")
     assert p.wait(300) == 0, (tmp_path / "bringup.log").read_text()[-3000:]
     inp, out = max_errors(log)
     scn = scenario_mod.load("triple_sphere_gusts")

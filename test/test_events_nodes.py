@@ -10,7 +10,7 @@ import subprocess
 import sys
 
 import pytest
-from rosproc import ROOT, env, isolate_domain, scenario_file
+from rosproc import NO_SEARCH, ROOT, env, isolate_domain, scenario_file
 
 isolate_domain()
 pytest.importorskip("rclpy")
@@ -31,7 +31,7 @@ def bringup_with_cut(procs, tmp_path, clock: str, t_cut: float, duration: float)
     log = tmp_path / "cut.mcap"
     p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup",
                      str(cut_scenario(tmp_path, t_cut)), "--clock", clock,
-                     "--duration", str(duration), "--out", str(log)], tmp_path / "bringup.log")
+                     "--duration", str(duration), "--out", str(log), *NO_SEARCH], tmp_path / "bringup.log")
     rc = p.wait(120 + 3 * duration)
     text = (tmp_path / "bringup.log").read_text()
     assert rc == 0, text[-3000:]

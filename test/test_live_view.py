@@ -15,7 +15,7 @@ import struct
 import sys
 
 import pytest
-from rosproc import ROOT, isolate_domain
+from rosproc import NO_SEARCH, ROOT, isolate_domain
 
 isolate_domain()
 pytest.importorskip("rclpy")
@@ -152,7 +152,7 @@ def test_bringup_view_serves_the_running_graph(procs, tmp_path):
     port = free_port()
     log = tmp_path / "bringup.log"
     p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup", "triple_sphere_gusts",
-                     "--duration", "30", "--view", "--view-port", str(port)], log)
+                     "--duration", "30", "--view", "--view-port", str(port), *NO_SEARCH], log)
     try:
         info, got, times = collect(port, {"/lar/winches/state": 5, "/lar/cp_error": 5,
                                           "/lar/markers": 2, "/lar/winches/power": 2})
@@ -210,7 +210,7 @@ def test_bringup_view_refuses_a_taken_port_before_starting(procs, tmp_path):
         port = busy.getsockname()[1]
         log = tmp_path / "bringup.log"
         p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup", "triple_sphere",
-                         "--duration", "5", "--view", "--view-port", str(port)], log)
+                         "--duration", "5", "--view", "--view-port", str(port), *NO_SEARCH], log)
         rc = p.wait(60)
     text = log.read_text()
     assert rc == 2 and f"view port {port}" in text and "not free" in text, text

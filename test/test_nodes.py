@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from rosproc import TURBULENT, isolate_domain, scenario_file, series, wait_for
+from rosproc import NO_SEARCH, TURBULENT, isolate_domain, scenario_file, series, wait_for
 
 isolate_domain()
 rclpy = pytest.importorskip("rclpy")
@@ -40,7 +40,7 @@ def spin_for(node, seconds):
 
 def bringup(procs, scenario, duration, out, *extra, clock="lockstep", log=None):
     cmd = [sys.executable, "-m", "lar_sim.tools.cli", "bringup", str(scenario), "--duration", str(duration),
-           "--clock", clock, *extra]
+           "--clock", clock, *NO_SEARCH, *extra]
     if out is not None:
         cmd += ["--out", str(out)]
     return procs.start(cmd, log)
@@ -220,7 +220,7 @@ def test_faults_and_bad_input(procs, probe, tmp_path):
     procs.node("lar_sim.nodes.statics_server", cfg, "use_sim_time:=true", log=tmp_path / "ss.log")
     ctrl = [procs.node("lar_sim.nodes.winch_controller", cfg, f"tether:={i}", "mode:=timer", "use_sim_time:=true",
                        log=tmp_path / f"c{i}.log") for i in (1, 2, 3)]
-    sim = procs.node("lar_sim.nodes.simulator", cfg, "clock:=realtime", log=tmp_path / "sim.log")
+    sim = procs.node("lar_sim.nodes.simulator", cfg, "clock:=realtime", "discovery_wait:=0.0", log=tmp_path / "sim.log")
     seen, dsub = _diagnostics_watcher(probe)
     # The publishers of bad input are made now, so that DDS discovery (slow on a loaded machine:
     # every participant's discovery thread competes for the CPU) is done before they are used.
@@ -288,6 +288,7 @@ def test_realtime_keeps_pace(procs, probe, tmp_path):
     real-time factor reported on /diagnostics near 1."""
     from geometry_msgs.msg import PoseStamped
     sim = procs.node("lar_sim.nodes.simulator", scenario_file(tmp_path), "clock:=realtime",
+                     "discovery_wait:=0.0",
                      "controllers:=false", log=tmp_path / "sim.log")
     stamps = []
     sub = probe.create_subscription(PoseStamped, "/lar/payload/pose", lambda m: stamps.append(

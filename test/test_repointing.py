@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from rosproc import Procs, isolate_domain, scenario_file, series, wait_for
+from rosproc import NO_SEARCH, Procs, isolate_domain, scenario_file, series, wait_for
 
 from lar_sim import scenario as scenario_mod
 from lar_sim.io import mcap_log
@@ -99,7 +99,8 @@ def graph_against_headless(tmp_path, replace, duration, zenith, t0):
     probe = Node("lar_test_repointing")
     try:
         p = procs.start([sys.executable, "-m", "lar_sim.tools.cli", "bringup", str(scn_path),
-                         "--duration", str(duration), "--clock", "lockstep", "--out", str(log)], blog)
+                         "--duration", str(duration), "--clock", "lockstep", "--out", str(log), *NO_SEARCH],
+                        blog)
         clock = {"t": -1.0}
         probe.create_subscription(Clock, "/clock", lambda m: clock.__setitem__(
             "t", m.clock.sec + m.clock.nanosec * 1e-9), 10)
