@@ -61,6 +61,7 @@ class RecorderNode(Node):
         if scn is not None:
             self.writer.add_metadata("lar_sim", run_metadata(scn, scn.seed, recorder=True))
         self.clock_ns = None
+        self.received = 0
         self.topics = RawTopics(self, self.prefixes,
                                 lambda topic, type_name, latched: self.writer.add_topic(
                                     topic, type_name, latched), self.on_message)
@@ -69,6 +70,7 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording to {own['output']}")
 
     def on_message(self, topic: str, data: bytes):
+        self.received += 1
         if topic == "/clock" and len(data) >= 12:
             self.clock_ns = clock_ns(data)
         if self.time_source == "wall":
@@ -96,6 +98,31 @@ class RecorderNode(Node):
             self.get_logger().info(f"wrote {self.writer.count} messages to {self.writer.path}")
 
 
+# After SIGINT or SIGTERM the recorder still writes what its subscriptions hold: one that lags a
+# burst (a replay at 4x on a loaded machine) can be thousands of messages behind, and these were
+# lost when it stopped at once (641 of 1001 /clock messages in one test run). It ends once no
+# message has come for DRAIN_QUIET s, after DRAIN_LIMIT s at most (inside bring-up's 10 s grace),
+# or at a second signal.
+DRAIN_QUIET = 0.3
+DRAIN_LIMIT = 5.0
+
+
+def drain(node: RecorderNode, ex, stop) -> None:
+    end = time.monotonic() + DRAIN_LIMIT
+    quiet_from, seen = time.monotonic(), node.received
+    first = seen
+    while stop["signals"] < 2 and rclpy.ok() and not node.writer.closed:
+        now = time.monotonic()
+        if now >= end or now - quiet_from >= DRAIN_QUIET:
+            break
+        ex.spin_once(timeout_sec=0.05)
+        if node.received != seen:
+            quiet_from, seen = time.monotonic(), node.received
+    if seen > first:
+        node.get_logger().info(f"stopping: wrote the {seen - first} messages received before "
+                               f"or just after the stop signal")
+
+
 def main(argv=None):
     argv = sys.argv if argv is None else argv
     try:
@@ -107,16 +134,17 @@ def main(argv=None):
                           signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     except LarSimError as exc:
         return refuse("recorder", exc)
-    stop = {"now": False}
+    stop = {"signals": 0}
 
     def on_stop():
-        stop["now"] = True
+        stop["signals"] += 1
 
     install_signal_handlers(on_stop)
     ex = own_executor(node, events=False)
     try:
-        while not stop["now"] and rclpy.ok():
+        while not stop["signals"] and rclpy.ok():
             ex.spin_once(timeout_sec=0.1)
+        drain(node, ex, stop)
     finally:
         ex.shutdown(timeout_sec=0)
         node.close()
