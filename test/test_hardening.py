@@ -99,6 +99,18 @@ def test_validate_refuses_runs_without_turbulent_rows(tmp_path):
     refused(lar("validate", "--duration", "100"), "--duration must be at least 150 s")
 
 
+def test_validate_refuses_options_its_mode_would_ignore():
+    """--six, --tcom and --determinate take --seeds, --duration and --out: a sensitivity option
+    given with them is refused by name (it used to be dropped without a word), and so is more
+    than one mode."""
+    refused(lar("validate", "--tcom", "--intensity-scale", "0.38", "--zenith", "0"),
+            "validate --tcom takes --seeds, --duration and --out only; --intensity-scale, --zenith")
+    refused(lar("validate", "--six", "--exceedance-probability", "0.1"),
+            "--exceedance-probability would not apply")
+    refused(lar("validate", "--determinate", "--quick"), "--quick would not apply")
+    refused(lar("validate", "--six", "--tcom"), "--six and --tcom are alternatives")
+
+
 def test_a_closed_pipe_is_not_a_traceback():
     """`lar-sim statics ... | head -1`: the reader goes away; no BrokenPipeError traceback."""
     p = subprocess.run(f"'{sys.executable}' -m lar_sim.tools.cli statics triple_sphere | head -1",

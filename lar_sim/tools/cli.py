@@ -196,6 +196,17 @@ def cmd_warm(args) -> int:
 def cmd_validate(args) -> int:
     from lar_sim.tools.validate import main_compare, main_validate
 
+    modes = [f"--{m}" for m in ("six", "tcom", "determinate") if getattr(args, m)]
+    if len(modes) > 1:
+        raise UsageError(f"validate: {' and '.join(modes)} are alternatives; give one")
+    if modes:
+        ignored = [name for name, given in (
+            ("--quick", args.quick), ("--intensity-scale", args.intensity_scale != 1.0),
+            ("--exceedance-probability", args.exceedance_probability is not None),
+            ("--zenith", bool(args.zenith))) if given]
+        if ignored:
+            raise UsageError(f"validate {modes[0]} takes --seeds, --duration and --out only; "
+                             f"{', '.join(ignored)} would not apply to its runs")
     if args.determinate:
         from lar_sim.tools.validate_determinate import main_determinate
 
