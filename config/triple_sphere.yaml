@@ -60,6 +60,9 @@
         enabled: false           # off for the statics/dynamics match of Section 3.4
         exceedance_probability: 1.0e-2  # MIL-HDBK-1797 Fig. 266 column above 1000 ft: "light"
         intensity_scale: 1.0     # sensitivity knob: multiplies all intensities
+        # sensitivity knob: multiplies the lateral (v) intensity alone (1: the handbook; the
+        # thesis does not give its gusts: docs/tcom71m.txt, session 13)
+        lateral_intensity_scale: 1.0
         sample_rate: 20.0        # [Hz] precomputed series; 10 Hz Nyquist >> the 1 Hz band that matters
         coherence_decay: 12.0    # IEC 61400-1 ed. 3 exponential coherence
         coherence_length: 340.2  # [m] IEC 61400-1: L_c = 8.1 x 42 m

@@ -63,6 +63,7 @@ class Turbulence:
     enabled: bool
     exceedance_probability: float  # MIL-HDBK-1797 Fig. 266 column for h > 1000 ft
     intensity_scale: float  # multiplies the MIL-HDBK-1797 intensities
+    lateral_intensity_scale: float  # multiplies sigma_v once more (a sensitivity knob)
     sample_rate: float  # [Hz] of the precomputed gust series
     coherence_decay: float  # a of the IEC 61400-1 coherence
     coherence_length: float  # L_c of the IEC 61400-1 coherence [m]
@@ -479,6 +480,8 @@ RANGES: dict[str, Range] = {
                                                     "Fig. 266"),
     "wind.turbulence.intensity_scale": Range(0, 10, "multiplies the MIL-HDBK-1797 intensities",
                                              lo_open=True),
+    "wind.turbulence.lateral_intensity_scale": Range(0, 10, "multiplies the lateral (v) "
+                                                     "intensity; 0: no lateral gusts"),
     "wind.turbulence.sample_rate": Range(1, 200, "gust series rate; Nyquist must exceed the 1 Hz "
                                          "band that matters"),
     "wind.turbulence.coherence_decay": Range(0, 100, "IEC 61400-1: 12", lo_open=True),

@@ -59,6 +59,22 @@ def test_mil_hdbk_1797_transition_to_the_exceedance_chart():
         high_altitude_sigma(2000.0, 0.5)
 
 
+def test_the_lateral_knob_scales_the_lateral_gust_alone():
+    """wind.turbulence.lateral_intensity_scale multiplies sigma_v (and with it the v series,
+    same seed) and leaves u, w and every scale length as they are (to round-off)."""
+    z = np.array([150.0, 373.0, 623.0])
+    base, L0 = mil_hdbk_1797(z, w20=5.0)
+    half, L1 = mil_hdbk_1797(z, w20=5.0, lateral_intensity_scale=0.38)
+    assert np.allclose(half[:, 1], 0.38 * base[:, 1], rtol=1e-12)
+    assert np.array_equal(half[:, [0, 2]], base[:, [0, 2]]) and np.array_equal(L0, L1)
+    st = np.array([[0.0, 0.0, 300.0], [0.0, 0.0, 600.0]])
+    a = GustField(st, WIND, duration=200.0, seed=3)
+    b = GustField(st, WIND, duration=200.0, seed=3, lateral_intensity_scale=0.38)
+    assert np.allclose(b.components[1], 0.38 * a.components[1], rtol=1e-9, atol=1e-12)
+    assert np.array_equal(b.components[0], a.components[0])
+    assert np.array_equal(b.components[2], a.components[2])
+
+
 @pytest.fixture(scope="module")
 def field():
     # Three stations at 300 m: a reference, one 10 m across the wind, one 1200 m across it, and

@@ -79,8 +79,10 @@ def high_altitude_sigma(h_ft, probability: float) -> np.ndarray:
 
 
 def mil_hdbk_1797(z: np.ndarray, w20: float, exceedance_probability: float = 1e-2,
-                  intensity_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(sigma (n, 3), L (n, 3)) of u, v, w at altitudes z [m] (see module docstring)."""
+                  intensity_scale: float = 1.0,
+                  lateral_intensity_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(sigma (n, 3), L (n, 3)) of u, v, w at altitudes z [m] (see module docstring);
+    ``lateral_intensity_scale`` multiplies sigma_v alone (a sensitivity knob, not the handbook)."""
     h = np.clip(np.asarray(z, dtype=float) / FT, 10.0, None)  # ft
     h_low = np.minimum(h, 1000.0)
     base = 0.177 + 0.000823 * h_low
@@ -94,7 +96,7 @@ def mil_hdbk_1797(z: np.ndarray, w20: float, exceedance_probability: float = 1e-
     s_high = high_altitude_sigma(np.maximum(h, 2000.0), exceedance_probability)
     s_uv = (1 - s) * s_uv + s * s_high
     s_w = (1 - s) * s_w + s * s_high
-    sigma = intensity_scale * np.column_stack([s_uv, s_uv, s_w])
+    sigma = intensity_scale * np.column_stack([s_uv, lateral_intensity_scale * s_uv, s_w])
     Lu = (1 - s) * Lu_low + s * 2500.0
     Lv = (1 - s) * Lu_low / 2 + s * 1250.0
     Lw = (1 - s) * Lw_low + s * 1250.0
@@ -120,7 +122,7 @@ class GustField:
 
     def __init__(self, stations: np.ndarray, mean_wind, duration: float, seed: int,
                  sample_rate: float = 20.0, intensity_scale: float = 1.0,
-                 exceedance_probability: float = 1e-2, decay: float = 12.0,
+                 lateral_intensity_scale: float = 1.0, exceedance_probability: float = 1e-2, decay: float = 12.0,
                  coherence_length: float = 340.2, convection_height: float | None = None):
         stations = np.atleast_2d(np.asarray(stations, dtype=float))
         self.stations = stations
@@ -133,7 +135,8 @@ class GustField:
         freqs = np.arange(1, nt // 2) * df  # skip 0 (no mean) and Nyquist
         U = np.maximum(mean_wind.speed_at(stations[:, 2]), 0.1)
         w20 = float(mean_wind.speed_at(20 * FT))
-        sigma, L = mil_hdbk_1797(stations[:, 2], w20, exceedance_probability, intensity_scale)
+        sigma, L = mil_hdbk_1797(stations[:, 2], w20, exceedance_probability, intensity_scale,
+                                 lateral_intensity_scale)
         self.params = GustParameters(sigma, L, U)
         zc = float(np.mean(stations[:, 2])) if convection_height is None else convection_height
         U_c = max(float(mean_wind.speed_at(zc)), 0.1)
@@ -200,6 +203,7 @@ def wind_for(model, positions: np.ndarray, duration: float, seed: int):
         return WindField(model.mean_wind)
     gusts = GustField(stations_of(model, positions), model.mean_wind, duration, seed,
                       sample_rate=tb.sample_rate, intensity_scale=tb.intensity_scale,
+                      lateral_intensity_scale=tb.lateral_intensity_scale,
                       exceedance_probability=tb.exceedance_probability,
                       decay=tb.coherence_decay, coherence_length=tb.coherence_length)
     return WindField(model.mean_wind, gusts)
