@@ -27,7 +27,7 @@ setup(
     extras_require={
         "ros": ["ros-jazzy-rclpy", "ros-jazzy-common-interfaces", "ros-jazzy-rmw-fastrtps-cpp"],
         "report": ["matplotlib"],
-        "test": ["pytest", "pytest-xdist", "hypothesis", "websockets"],  # websockets: the live view's client; xdist: pytest -n 2 by hand
+        "test": ["pytest", "pytest-xdist", "hypothesis", "websockets"],  # websockets: the live view's client; xdist: make test's first phase on 2 workers
         "view": ["foxglove-sdk>=0.30"],  # lar-sim bringup --view: the Foxglove WebSocket server
     },
     zip_safe=True,

@@ -122,7 +122,8 @@ class GustField:
 
     def __init__(self, stations: np.ndarray, mean_wind, duration: float, seed: int,
                  sample_rate: float = 20.0, intensity_scale: float = 1.0,
-                 lateral_intensity_scale: float = 1.0, exceedance_probability: float = 1e-2, decay: float = 12.0,
+                 lateral_intensity_scale: float = 1.0, exceedance_probability: float = 1e-2,
+                 decay: float = 12.0,
                  coherence_length: float = 340.2, convection_height: float | None = None):
         stations = np.atleast_2d(np.asarray(stations, dtype=float))
         self.stations = stations
