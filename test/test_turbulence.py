@@ -139,6 +139,49 @@ def test_frozen_field_arrives_downwind_later(field):
     assert np.corrcoef(u0[:-lag], u3[lag:])[0, 1] > 0.95
 
 
+def _direct_veers(st, wind, duration, seed, sample_rate=20.0, decay=12.0, length=340.2):
+    """Veers' synthesis as written: the Cholesky factor of each frequency's full complex
+    cross-spectral matrix S_jk = sqrt(S_j S_k) coh_jk exp(-i 2 pi f dx_jk / U_c), per component.
+    (n, 3) stations -> (3, nt, n) series, the phases drawn in GustField's order."""
+    n = st.shape[0]
+    dt = 1.0 / sample_rate
+    nt = 1 << max(4, int(np.ceil(np.log2(max(duration, 1.0) * sample_rate + 2))))
+    df = 1.0 / (nt * dt)
+    f = np.arange(1, nt // 2) * df
+    U = np.maximum(wind.speed_at(st[:, 2]), 0.1)
+    sigma, L = mil_hdbk_1797(st[:, 2], float(wind.speed_at(20 * 0.3048)))
+    U_c = float(wind.speed_at(np.mean(st[:, 2])))
+    along = st @ wind.direction
+    dx = along[:, None] - along[None, :]
+    rel = st[:, None, :] - st[None, :, :]
+    d = np.linalg.norm(rel - dx[:, :, None] * wind.direction, axis=2)
+    rng = np.random.default_rng(seed)
+    phi = [np.exp(2j * np.pi * rng.random((f.size, n))) for _ in range(3)]
+    out = np.empty((3, nt, n))
+    for c in range(3):
+        amp = np.sqrt(von_karman_psd(f[:, None], sigma[None, :, c], L[None, :, c], U[None, :], c))
+        S = (amp[:, :, None] * amp[:, None, :] * iec_coherence(f[:, None, None], d[None], U_c,
+                                                              decay, length)
+             * np.exp(-2j * np.pi * f[:, None, None] * dx[None] / U_c))
+        H = np.linalg.cholesky(S)
+        spec = np.zeros((nt, n), dtype=complex)
+        spec[1:1 + f.size] = np.sqrt(2 * df) * np.einsum("mjk,mk->mj", H, phi[c])
+        out[c] = np.real(np.fft.ifft(spec, axis=0)) * nt
+    return out
+
+
+def test_the_factored_synthesis_is_veers_direct_cholesky():
+    """GustField factors the real coherence once for u, v and w (S = A P K P^* A, so
+    chol S = A P chol(K) P^*); the series equal those of the full complex Cholesky per component
+    and frequency, same seed, to 1e-9 of the largest gust. Stations spread across, along and up
+    the wind, as a tether's midpoints are, with two 2 m apart."""
+    st = np.array([[0.0, 0.0, 300.0], [-30.0, 2.0, 310.0], [-200.0, 80.0, 450.0],
+                   [150.0, -300.0, 120.0], [-400.0, 500.0, 600.0], [0.0, 40.0, 40.0]])
+    g = GustField(st, WIND, 200.0, seed=7)
+    ref = _direct_veers(st, WIND, 200.0, seed=7)
+    assert np.max(np.abs(g.components - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
 def test_seeded_and_reproducible():
     st = np.array([[0.0, 0.0, 100.0], [50.0, 0.0, 200.0]])
     a = GustField(st, WIND, 100.0, seed=5)

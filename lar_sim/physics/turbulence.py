@@ -150,21 +150,28 @@ class GustField:
         # over it; along the wind the field is frozen and only delayed (Taylor).
         d = np.linalg.norm(rel - dx[:, :, None] * e[None, None, :], axis=2)
         rng = np.random.default_rng(seed)
-        series = np.empty((3, nt, n))
-        for c in range(3):
-            phi = np.exp(2j * np.pi * rng.random((freqs.size, n)))
-            spec = np.zeros((nt, n), dtype=complex)
-            for a in range(0, freqs.size, 512):  # frequency blocks bound the memory
-                f = freqs[a:a + 512]
-                S = von_karman_psd(f[:, None], sigma[None, :, c], L[None, :, c], U[None, :], c)
-                coh = iec_coherence(f[:, None, None], d[None], U_c, decay, coherence_length)
-                phase = np.exp(-2j * np.pi * f[:, None, None] * dx[None] / U_c)
-                amp = np.sqrt(S)
-                Smat = amp[:, :, None] * amp[:, None, :] * coh * phase
-                Smat += (1e-12 * np.max(S, axis=1))[:, None, None] * np.eye(n)  # numerical safety
-                H = np.linalg.cholesky(Smat)  # S = H H^*
-                spec[1 + a:1 + a + f.size] = np.sqrt(2 * df) * np.einsum("mjk,mk->mj", H, phi[a:a + f.size])
-            series[c] = np.real(np.fft.ifft(spec, axis=0)) * nt
+        phases = [np.exp(2j * np.pi * rng.random((freqs.size, n))) for _ in range(3)]
+        spec = np.zeros((3, nt // 2 + 1, n), dtype=complex)  # frequencies 0 .. Nyquist
+        for a in range(0, freqs.size, 512):  # frequency blocks bound the memory
+            f = freqs[a:a + 512]
+            # S(f) = A (P K P^*) A: A = diag(sqrt(S_j)) per component, K the real coherence,
+            # P = diag(p_j), p_j = exp(-i 2 pi f x_j / U_c) the frozen field's delays. Its
+            # Cholesky factor is A P chol(K) P^* (lower, real positive diagonal), so one real
+            # factorisation of K serves all three components. The 1e-12 on K's unit diagonal
+            # is numerical safety for stations that nearly coincide across the wind.
+            K = iec_coherence(f[:, None, None], d[None], U_c, decay, coherence_length)
+            K += 1e-12 * np.eye(n)
+            chol_k = np.linalg.cholesky(K)
+            p = np.exp(-2j * np.pi * f[:, None] * along[None, :] / U_c)
+            for c in range(3):
+                z = np.conj(p) * phases[c][a:a + f.size]
+                y = chol_k @ np.stack([z.real, z.imag], axis=-1)  # real L times complex z
+                amp = np.sqrt(von_karman_psd(f[:, None], sigma[None, :, c], L[None, :, c],
+                                             U[None, :], c))
+                spec[c, 1 + a:1 + a + f.size] = (np.sqrt(2 * df) * amp * p
+                                                 * (y[..., 0] + 1j * y[..., 1]))
+        # The one-sided spectrum's series, Re(ifft) of it: half the Hermitian inverse transform.
+        series = 0.5 * nt * np.fft.irfft(spec, n=nt, axis=1)
         # Components in the wind frame (u along the wind, v across it horizontally, w up).
         v_dir = np.array([-e[1], e[0], 0.0])
         self._frame = np.vstack([e, v_dir, [0.0, 0.0, 1.0]])  # rows
