@@ -378,3 +378,46 @@ class RawTopics:
             self.on_topic(topic, type_name, latched)
             self.subs[topic] = node.create_subscription(
                 cls, topic, lambda data, topic=topic: self.on_message(topic, data), qos, raw=True)
+
+    def take(self, timeout: float, limit: float = 0.1) -> int:
+        """Wait up to ``timeout`` s for messages on these subscriptions alone, then take every
+        message they hold, one per topic per round (the order an executor takes them in, so
+        the /clock a message is stamped with stays interleaved with it), through
+        ``on_message``; returns how many. What an rclpy executor spends per message around a
+        raw take (rebuilding the wait set of every entity of the node, a task per callback)
+        was 95 % of the recorder's time in a six-tether real-time run (py-spy); timers and
+        services still need the node's executor, spun now and then. Returns after ``limit`` s
+        of taking even when more is there, so that its caller stays responsive."""
+        from contextlib import ExitStack
+
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        subs = [s for s in self.subs.values() if s is not None]
+        if not subs:
+            time.sleep(timeout)
+            return 0
+        context = self.node.context
+        with ExitStack() as stack:
+            for s in subs:
+                stack.enter_context(s.handle)
+            stack.enter_context(context.handle)
+            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, context.handle)
+            wait_set.clear_entities()
+            for s in subs:
+                wait_set.add_subscription(s.handle)
+            wait_set.wait(int(timeout * 1e9))
+            ready_ptrs = set(wait_set.get_ready_entities("subscription"))
+            ready = [s for s in subs if s.handle.pointer in ready_ptrs]
+            n = 0
+            end = time.monotonic() + limit
+            while ready and time.monotonic() < end:
+                still = []
+                for s in ready:
+                    got = s.handle.take_message(s.msg_type, True)
+                    if got is None:
+                        continue
+                    s.callback(got[0])
+                    n += 1
+                    still.append(s)
+                ready = still
+        return n

@@ -115,12 +115,27 @@ def drain(node: RecorderNode, ex, stop) -> None:
         now = time.monotonic()
         if now >= end or now - quiet_from >= DRAIN_QUIET:
             break
-        ex.spin_once(timeout_sec=0.05)
+        node.topics.take(0.05)
         if node.received != seen:
             quiet_from, seen = time.monotonic(), node.received
     if seen > first:
         node.get_logger().info(f"stopping: wrote the {seen - first} messages received before "
                                f"or just after the stop signal")
+
+
+# How often the recorder's loop, which otherwise takes messages only (RawTopics.take), spins its
+# executor once: the topic discovery timer, the parameter services.
+EXECUTOR_EVERY = 0.05
+
+
+def spin(node: RecorderNode, ex, stop) -> None:
+    """Take messages until a stop signal, spinning the executor every EXECUTOR_EVERY s."""
+    next_spin = time.monotonic()
+    while not stop["signals"] and rclpy.ok():
+        node.topics.take(EXECUTOR_EVERY)
+        if time.monotonic() >= next_spin:
+            ex.spin_once(timeout_sec=0)
+            next_spin = time.monotonic() + EXECUTOR_EVERY
 
 
 def main(argv=None):
@@ -142,8 +157,7 @@ def main(argv=None):
     install_signal_handlers(on_stop)
     ex = own_executor(node, events=False)
     try:
-        while not stop["signals"] and rclpy.ok():
-            ex.spin_once(timeout_sec=0.1)
+        spin(node, ex, stop)
         drain(node, ex, stop)
     finally:
         ex.shutdown(timeout_sec=0)
