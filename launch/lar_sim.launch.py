@@ -30,7 +30,7 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 from lar_sim import scenario as scenario_mod
-from lar_sim.tools.bringup import check_arguments, check_controller
+from lar_sim.tools.bringup import check_arguments, check_controller, controller_mode
 from lar_sim.errors import UsageError
 from lar_sim.io.outputs import check_output_file
 
@@ -57,7 +57,7 @@ def nodes(context, *args, **kwargs):
     if arg["controller"]:
         check_controller(arg["controller"], arg["law"])
     out = str(check_output_file(arg["out"], inputs=[scenario], force=force, what="out")) if arg["out"] else ""
-    mode = "reactive" if arg["clock"] == "lockstep" else "timer"
+    mode = controller_mode(arg["clock"])
     actions = []
     if out:
         actions.append(Node(package="lar_sim", executable="recorder", name="recorder",

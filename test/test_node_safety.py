@@ -185,6 +185,22 @@ def test_bringup_refuses_bad_arguments_before_starting(monkeypatch, tmp_path):
         bringup_mod.check_arguments("lockstep", 10.0, "PID")
 
 
+def test_bringup_starts_reactive_controllers_in_lockstep_and_real_time(tmp_path):
+    """The shipped controllers answer each top state (mode reactive, no sim time: no /clock
+    wake-ups) in lockstep and in real time, and run on their own sim-time timers with the fast
+    clock; a user's controller module always gets use_sim_time:=true and no mode."""
+    scn = scenario_file(tmp_path)
+    for clock, mode, sim_time in (("lockstep", "reactive", "false"),
+                                  ("realtime", "reactive", "false"), ("fast", "timer", "true")):
+        procs = dict(bringup_mod.plan(scn, 3, clock, 10.0, None))
+        for i in (1, 2, 3):
+            cmd = procs[f"winch_controller_{i}"]
+            assert f"mode:={mode}" in cmd and f"use_sim_time:={sim_time}" in cmd, (clock, cmd)
+        own = dict(bringup_mod.plan(scn, 3, clock, 10.0, None, controller="my_pkg.law"))
+        cmd = own["winch_controller_1"]
+        assert "use_sim_time:=true" in cmd and not any(a.startswith("mode:=") for a in cmd)
+
+
 def test_bringup_cli_refuses_a_bad_law(procs, tmp_path):
     rc, text = run(procs, cli("bringup", "triple_sphere", "--duration", "5", "--law", "bogus"),
                    tmp_path / "bringup.log")

@@ -8,9 +8,9 @@ tether's actual top node, position and velocity); publishes ``/lar/tether_<i>/le
 (Float64: commanded total unstretched length).
 
 The law is the scenario's ``controller.law`` (``pid``: Eq. 4.6; ``scheduled``: per-winch gains
-scaled with tether length), overridable with ``-p law:=scheduled``. With ``mode:=reactive``
-(what lockstep uses) it answers each new top position exactly once; with ``mode:=timer`` it
-commands at its own ``controller.period`` from the latest top position.
+scaled with tether length), overridable with ``-p law:=scheduled``. With ``mode:=reactive`` (what
+bring-up uses in lockstep and in real time) it answers each new top position exactly once; with
+``mode:=timer`` it commands at its own ``controller.period`` from the latest top position.
 
 The desired CP of Eq. 4.5 is the announced path evaluated at the measurement's stamp, and the
 base length l_u10 of Eq. 4.6 its feed-forward between the two equilibria the announcement

@@ -1,6 +1,6 @@
 """``lar-sim bench-realtime``: deadline misses of the real-time simulator over a long run.
 
-Starts the bring-up graph with the real-time clock (simulator, controllers on their own timers,
+Starts the bring-up graph with the real-time clock (simulator, reactive controllers,
 statics server and, unless told not to, the recorder writing an MCAP log), listens to
 /diagnostics for the simulator's real-time factor and deadline-miss count, and to
 /lar/payload/pose for the publish rate, then stops every process and counts what the log holds.

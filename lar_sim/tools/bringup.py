@@ -91,6 +91,15 @@ def node_command(module: str, params_file: Path, *params: str) -> list[str]:
 SHIPPED_CONTROLLER = "lar_sim.nodes.winch_controller"
 
 
+def controller_mode(clock: str) -> str:
+    """The shipped controller's mode for a clock: ``reactive`` (one command per top state, from
+    its stamp) in lockstep and in real time, ``timer`` (its own period on the sim clock) as fast
+    as it computes. A reactive controller reads no clock, so it runs without use_sim_time and
+    is not woken by every /clock message as well; in real time it also never commands from the
+    state before the newest, as a timer that fires just before the state arrives does."""
+    return "reactive" if clock in ("lockstep", "realtime") else "timer"
+
+
 def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, law: str = "",
          real_time_factor: float = 1.0, controllers: bool = True,
          force: bool = False, controller: str = SHIPPED_CONTROLLER,
@@ -110,9 +119,7 @@ def plan(scenario_path: Path, n_tethers: int, clock: str, duration: float, out, 
     if view_port is not None:
         procs.append(("foxglove_view", node_command("lar_sim.nodes.foxglove_view", scenario_path,
                                                     f"port:={int(view_port)}")))
-    mode = "reactive" if clock == "lockstep" else "timer"
-    # A reactive controller answers each top state from its stamp and reads no clock: without
-    # use_sim_time it is not woken by every /clock message as well.
+    mode = controller_mode(clock)
     sim_time = "false" if mode == "reactive" and controller == SHIPPED_CONTROLLER else "true"
     if controllers:
         for i in range(n_tethers):
