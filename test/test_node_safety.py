@@ -201,6 +201,34 @@ def test_bringup_starts_reactive_controllers_in_lockstep_and_real_time(tmp_path)
         assert "use_sim_time:=true" in cmd and not any(a.startswith("mode:=") for a in cmd)
 
 
+def test_publication_mode_per_node_unless_the_user_chose(monkeypatch):
+    """start_node sets rmw_fastrtps' publication mode the node asks for (the winch controller
+    synchronous, the others asynchronous) only where the environment has none."""
+    from lar_sim.nodes import common, winch_controller
+
+    class Stop(Exception):
+        pass
+
+    def no_node():
+        raise Stop
+
+    for asked, preset, expected in (("SYNCHRONOUS", None, "SYNCHRONOUS"),
+                                    ("ASYNCHRONOUS", None, "ASYNCHRONOUS"),
+                                    ("SYNCHRONOUS", "ASYNCHRONOUS", "ASYNCHRONOUS")):
+        if preset is None:
+            monkeypatch.delenv(common.PUBLICATION_MODE, raising=False)
+        else:
+            monkeypatch.setenv(common.PUBLICATION_MODE, preset)
+        with pytest.raises(Stop):
+            common.start_node(["prog"], "prog", "", no_node, publication=asked)
+        assert os.environ[common.PUBLICATION_MODE] == expected
+    seen = {}
+    monkeypatch.setattr(winch_controller, "spin_main",
+                        lambda *a, **k: seen.update(k) or 0)
+    winch_controller.main(["winch_controller"])
+    assert seen["publication"] == "SYNCHRONOUS"
+
+
 def test_bringup_cli_refuses_a_bad_law(procs, tmp_path):
     rc, text = run(procs, cli("bringup", "triple_sphere", "--duration", "5", "--law", "bogus"),
                    tmp_path / "bringup.log")

@@ -181,15 +181,18 @@ def check_domain_env() -> None:
 # rmw_fastrtps publishes synchronously by default: a publish returns once the sample is on the
 # wire to every reader, 290 us a message for the simulator node (657 us with the recorder
 # subscribed), which is most of its 10 ms period (docs/speed.md). Asynchronous publication
-# hands the sample to Fast DDS's sending thread. A user's own setting of the variable is kept.
+# hands the sample to Fast DDS's sending thread. A node that publishes one small message per
+# period (a winch controller) is cheaper synchronous: it saves a hand-over to that thread per
+# message (a controller's CPU 15 % -> 11 % of a core in bench-realtime, docs/speed.md). A user's
+# own setting of the variable is kept.
 PUBLICATION_MODE = "RMW_FASTRTPS_PUBLICATION_MODE"
 
 
 def start_node(argv, prog: str, description: str, make_node, check_args: bool = True,
-               **init_options):
+               publication: str = "ASYNCHRONOUS", **init_options):
     """A node main's start-up: --help (unless the main parsed its own arguments already:
-    ``check_args=False``), asynchronous publication unless the environment chose
-    (``PUBLICATION_MODE``), rclpy.init, the node. A bad ROS argument or parameter raises
+    ``check_args=False``), ``publication`` (ASYNCHRONOUS or SYNCHRONOUS) unless the environment
+    chose (``PUBLICATION_MODE``), rclpy.init, the node. A bad ROS argument or parameter raises
     LarSimError (the main reports it with :func:`refuse`), rclpy shut down again."""
     import rclpy
     from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -197,7 +200,7 @@ def start_node(argv, prog: str, description: str, make_node, check_args: bool = 
     if check_args:
         check_help(argv, prog, description)
     check_domain_env()
-    os.environ.setdefault(PUBLICATION_MODE, "ASYNCHRONOUS")
+    os.environ.setdefault(PUBLICATION_MODE, publication)
     try:
         rclpy.init(args=argv, **init_options)
     except rclpy_implementation.RCLError as exc:  # e.g. ROS_DOMAIN_ID not a number
@@ -245,14 +248,15 @@ def refuse(prog: str, exc: LarSimError) -> int:
     return 2
 
 
-def spin_main(argv, prog: str, description: str, make_node) -> int:
+def spin_main(argv, prog: str, description: str, make_node,
+              publication: str = "ASYNCHRONOUS") -> int:
     """The plain node main: --help, init, spin until SIGINT, shut down. A bad argument or
     parameter is reported by name with exit status 2; a fault while running (a LarSimError)
     with status 1."""
     import rclpy
 
     try:
-        node = start_node(argv, prog, description, make_node)
+        node = start_node(argv, prog, description, make_node, publication=publication)
     except LarSimError as exc:
         return refuse(prog, exc)
     ex = own_executor(node)

@@ -121,7 +121,8 @@ def main(argv=None):
                      "lar_sim winch controller (one per tether): subscribes /lar/pointing/path, "
                      "/lar/tether_<i>/top_state; publishes "
                      "/lar/tether_<i>/length_cmd. Parameters: the scenario file, tether:=N, "
-                     "law:=pid|scheduled, mode:=timer|reactive.", WinchControllerNode)
+                     "law:=pid|scheduled, mode:=timer|reactive.", WinchControllerNode,
+                     publication="SYNCHRONOUS")  # one small message per period (common.py)
 
 
 if __name__ == "__main__":
