@@ -107,7 +107,7 @@ DRAIN_QUIET = 0.3
 DRAIN_LIMIT = 5.0
 
 
-def drain(node: RecorderNode, ex, stop) -> None:
+def drain(node: RecorderNode, stop) -> None:
     end = time.monotonic() + DRAIN_LIMIT
     quiet_from, seen = time.monotonic(), node.received
     first = seen
@@ -158,7 +158,7 @@ def main(argv=None):
     ex = own_executor(node, events=False)
     try:
         spin(node, ex, stop)
-        drain(node, ex, stop)
+        drain(node, stop)
     finally:
         ex.shutdown(timeout_sec=0)
         node.close()
