@@ -164,3 +164,21 @@ def test_cache_dir_respects_xdg(monkeypatch, tmp_path):
     import numba
 
     assert numba.config.CACHE_DIR  # set before numba compiled anything
+
+
+def test_the_open_loop_uses_the_warmed_specialisations():
+    """After ``warm`` an open-loop compiled run (validate's drift rows, a simulate without
+    controllers) compiles nothing: it passes the kernels the argument types the closed loop
+    does. A read-only model array among them was a new type to numba, 24 s of compiling in a
+    run that had been warmed."""
+    from lar_sim.tools.validate import open_loop_drift
+
+    kernel.warm()
+    dispatchers = {name: f for name, f in vars(kernel).items() if hasattr(f, "signatures")}
+    before = {name: len(f.signatures) for name, f in dispatchers.items()}
+    model = build(scenario_mod.load("triple_sphere"))
+    eq = statics.fitzsimmons(model, statics.desired_cp(500.0, 60.0, 0.0))
+    drift = open_loop_drift(model, eq, 0.5)
+    assert max(drift) < 0.01  # it ran: the CP within a centimetre over half a second
+    after = {name: len(f.signatures) for name, f in dispatchers.items()}
+    assert after == before, {n: (before[n], after[n]) for n in before if after[n] != before[n]}

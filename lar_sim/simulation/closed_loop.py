@@ -56,7 +56,8 @@ class CompiledLoop:
         nt = m.n_tethers
         self.gains, self.limits, self.reference = np.zeros(5), np.zeros(2), 0.0
         self.law_distance = np.zeros(nt)
-        self.winch_pos = np.ascontiguousarray(m.winches, float)
+        self.winch_pos = np.array(m.winches, float)  # writable, as the controllers' below: one
+        # compiled specialisation (a read-only array is another type to numba, compiled anew)
         points = [None] * nt
         if controllers:
             first = controllers[0].pid
