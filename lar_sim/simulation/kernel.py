@@ -673,7 +673,15 @@ def _period(p, y0, l0_start, lower, v, t0, h, steps, period, alive, failed, teth
     """One control period (Simulation.advance after the winch plan): ``steps`` RK4 steps of h
     from t0 with the reel rates v on the lowermost segments, node masses frozen at the start;
     the cut (``failed``) tethers' internal nodes held at or above their ``ground``. Returns
-    (y, l0 at the period's end, whether y is finite)."""
+    (y, l0 at the period's end, whether y is finite).
+
+    ``p`` and ``w`` come borrowed from the caller, but their null reference counts are not
+    visible here, where they arrive as arguments: every helper inlined below that binds them
+    would update (or null-check) each member's count at run time. Borrowed again here, the
+    views are built in this function, so the compiler sees their null counts and drops those
+    updates: with them the period took about twice as long as its right-hand sides (docs/speed.md)."""
+    p = _borrowed(p)
+    w = _borrowed(w)
     use_alive = False
     for s in range(alive.size):
         if alive[s] != 1.0:
