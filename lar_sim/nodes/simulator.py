@@ -169,12 +169,15 @@ class SimulatorNode(Node):
     def tick_realtime(self):
         if self.done:
             return
-        now = time.perf_counter()
         if self.wall0 is None:
-            self.wall0 = now
-            self.pacer.start(now)
+            # the clock starts once the initial state is out: its first publications (each
+            # topic's first message, the first diagnostics) take a few tens of milliseconds
+            # once, which would otherwise count as missed deadlines of the first periods
             self.emit_state()
+            self.wall0 = time.perf_counter()
+            self.pacer.start(self.wall0)
             return
+        now = time.perf_counter()
         for _ in range(self.pacer.due(now, self.k)):
             self.advance()
             self.emit_state()
