@@ -465,25 +465,28 @@ def test_launch_arguments_are_data(monkeypatch, tmp_path):
         actions(controller="nowhere.nothing")
 
 
-def test_the_real_time_clock_starts_after_the_initial_state_is_out():
+def test_the_real_time_clock_starts_after_the_initial_state_is_out(monkeypatch):
     """The simulator's first real-time tick publishes the initial state, then starts the pacer:
     a slow first publication (each topic's first message, 50 ms here) is not counted as missed
-    deadlines of the first periods, and the periods then come one per tick on time."""
-    from lar_sim.nodes.simulator import SimulatorNode
+    deadlines of the first periods, and the periods then come one per tick on time. The wall
+    clock is the test's own, so a loaded machine's late wake-up cannot make it fail."""
+    from lar_sim.nodes import simulator
     from lar_sim.simulation.scheduler import RealtimePacer
 
+    clock = {"now": 100.0}
+    monkeypatch.setattr(simulator.time, "perf_counter", lambda: clock["now"])
     emitted = []
 
     def emit_state():
         if not emitted:
-            time.sleep(0.05)
-        emitted.append(time.perf_counter())
+            clock["now"] += 0.05
+        emitted.append(clock["now"])
 
     fake = types.SimpleNamespace(done=False, wall0=None, k=0, finished=lambda: False,
                                  pacer=RealtimePacer(0.01, 1.0, 10), emit_state=emit_state)
     fake.advance = lambda: setattr(fake, "k", fake.k + 1)
-    SimulatorNode.tick_realtime(fake)
+    simulator.SimulatorNode.tick_realtime(fake)
     assert len(emitted) == 1 and fake.wall0 >= emitted[0]  # the clock starts after the state
-    time.sleep(0.011)
-    SimulatorNode.tick_realtime(fake)
+    clock["now"] += 0.015
+    simulator.SimulatorNode.tick_realtime(fake)
     assert fake.k == 1 and fake.pacer.deadline_misses == 0
