@@ -483,6 +483,7 @@ def test_the_real_time_clock_starts_after_the_initial_state_is_out(monkeypatch):
         emitted.append(clock["now"])
 
     fake = types.SimpleNamespace(done=False, wall0=None, k=0, finished=lambda: False,
+                                 recorder_ready=lambda: True,
                                  pacer=RealtimePacer(0.01, 1.0, 10), emit_state=emit_state)
     fake.advance = lambda: setattr(fake, "k", fake.k + 1)
     simulator.SimulatorNode.tick_realtime(fake)

@@ -155,8 +155,17 @@ class SimulatorNode(Node):
             self.done = True
             self.get_logger().info(f"finished at t = {self.sim.t:.3f} s")
 
+    def recorder_ready(self) -> bool:
+        """Whether the run may start as far as the recorder goes: with ``wait_for_recorder``,
+        once every state topic has a subscriber (a fast run is over in under a second, before
+        a recorder still discovering the topics would see any of it)."""
+        return (not self.wait_for_recorder
+                or all(p.get_subscription_count() > 0 for p in self._pubs.values()))
+
     def tick_fast(self):
         if self.done:
+            return
+        if self.wall0 is None and not self.recorder_ready():
             return
         if self.wall0 is None:
             self.wall0 = time.perf_counter()
@@ -168,6 +177,8 @@ class SimulatorNode(Node):
 
     def tick_realtime(self):
         if self.done:
+            return
+        if self.wall0 is None and not self.recorder_ready():
             return
         if self.wall0 is None:
             # the clock starts once the initial state is out: its first publications (each
@@ -196,7 +207,7 @@ class SimulatorNode(Node):
             if self.wait_for_recorder:
                 # Every state topic matched, and the recorder subscribed to every controller's
                 # commands too (ours and its subscription), or it misses their first answers.
-                ready = (ready and all(p.get_subscription_count() > 0 for p in self._pubs.values())
+                ready = (ready and self.recorder_ready()
                          and all(self.count_subscribers(msgs.length_cmd_topic(i)[0]) >= 2
                                  for i in range(self.n) if self.expect_commands))
             if not ready and now - getattr(self, "_last_wait_log", 0.0) > 2.0:
